@@ -1,0 +1,39 @@
+"""The ``cogail`` command: one entry point whose sub-commands live beside the code they drive.
+
+Each sub-command module exposes ``main(argv: list[str]) -> int`` and is imported only when used, so
+``cogail --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+COMMANDS = {
+    "dataset": ("cogail_lerobot.data.commands", "build, convert and inspect datasets"),
+    "demo": ("cogail_lerobot.demo", "run the main job end to end on the built-in default"),
+}
+
+
+def _usage() -> str:
+    lines = ["usage: cogail <command> [options]", "", "commands:"]
+    lines += [f"  {name:<10} {help_}" for name, (_, help_) in COMMANDS.items()]
+    lines += ["", "Run `cogail <command> --help` for a command's options."]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if not argv or argv[0] in ("-h", "--help"):
+        print(_usage())
+        return 0
+    name, rest = argv[0], argv[1:]
+    if name not in COMMANDS:
+        print(f"cogail: unknown command {name!r}\n\n{_usage()}", file=sys.stderr)
+        return 2
+    module = importlib.import_module(COMMANDS[name][0])
+    return int(module.main(rest) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
