@@ -11,6 +11,8 @@ import sys
 
 COMMANDS = {
     "dataset": ("cogail_lerobot.data.commands", "build, convert and inspect datasets"),
+    "train": ("cogail_lerobot.gail.commands", "train a policy from a preset (Co-GAIL, alpha-1, baselines)"),
+    "eval": ("cogail_lerobot.evaluation.commands", "evaluate a checkpoint (replay, ...)"),
     "demo": ("cogail_lerobot.demo", "run the main job end to end on the built-in default"),
 }
 
