@@ -17,7 +17,10 @@ ROLE_LABEL = "role_label"
 """Per-frame int64 role label of the episode (Fetch-Quest: 0 = human fetches first, 1 = robot first)."""
 LABEL_KEYS = (STRATEGY_LABEL, ROLE_LABEL)
 SPLIT_INFO_KEY = "cogail_split"
-"""Key in ``meta/info.json`` holding {"train": [episode indices], "heldout": [...], ...}."""
+"""Key in the dataset's ``meta/cogail.json`` holding {"train": [episode indices], "heldout": [...], ...}.
+
+Not in ``meta/info.json``: LeRobot drops unknown keys there when loading and rewrites the file on every
+save. Read it with ``cogail_lerobot.data.writer.load_split``."""
 DONE = "next.done"
 SUCCESS = "next.success"
 

@@ -1,0 +1,60 @@
+"""LeRobot env configs of the project, so ``--env.type=cogail_fetch`` works in lerobot-eval and training."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from lerobot.configs import FeatureType, PolicyFeature
+from lerobot.envs.configs import EnvConfig
+from lerobot.utils.constants import ACTION, OBS_STATE
+
+from cogail_lerobot.envs.fetch_quest.gym_env import FPS, GYM_ID
+from cogail_lerobot.envs.fetch_quest.layout import ACTION_NAMES, MAX_STEPS, STATE_DIM
+
+_NAMESPACE, _TASK = GYM_ID.split("/")
+
+
+@EnvConfig.register_subclass("cogail_fetch")
+@dataclass
+class FetchQuestEnvConfig(EnvConfig):
+    """Co-GAIL's 2D-Fetch-Quest (``cogail/FetchQuest-v0``): joint 4-D action, 10-D state, 300-step cap.
+
+    Args:
+        task: gymnasium env name inside the ``cogail`` namespace.
+        fps: playback rate of rendered rollouts (eval videos).
+        episode_length: step cap applied by gymnasium's ``TimeLimit``; the original game's is 300.
+        render_mode: ``"rgb_array"`` for eval videos, or ``None`` to never draw.
+    """
+
+    task: str | None = _TASK
+    fps: int = FPS
+    episode_length: int = MAX_STEPS
+    render_mode: str | None = "rgb_array"
+    features: dict[str, PolicyFeature] = field(
+        default_factory=lambda: {
+            ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(len(ACTION_NAMES),)),
+            "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(STATE_DIM,)),
+        }
+    )
+    features_map: dict[str, str] = field(default_factory=lambda: {ACTION: ACTION, "agent_pos": OBS_STATE})
+
+    def __post_init__(self):
+        if self.episode_length < 1:
+            raise ValueError(f"episode_length must be at least 1 step, got {self.episode_length}.")
+        if self.fps <= 0:
+            raise ValueError(f"fps must be positive, got {self.fps}.")
+        if self.render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be 'rgb_array' or null, got {self.render_mode!r}.")
+
+    @property
+    def package_name(self) -> str:
+        # Imported by LeRobot when the gym id is missing; importing it registers the id.
+        return "cogail_lerobot.envs"
+
+    @property
+    def gym_id(self) -> str:
+        return f"{_NAMESPACE}/{self.task}"
+
+    @property
+    def gym_kwargs(self) -> dict:
+        return {"render_mode": self.render_mode, "max_episode_steps": self.episode_length}

@@ -1,0 +1,15 @@
+"""The project's LeRobot policy types: ``cogail``, ``cogail_alpha1`` and the baselines ``ma_gail``, ``cogail_bc``.
+
+Importing this package registers their configs with LeRobot (the modeling and processor modules load
+when a policy is asked for) and makes LeRobot's batch converter keep the dataset's label columns.
+"""
+
+from cogail_lerobot.policies.cogail.configuration_cogail import OBS_HUMAN_ACTION, CogailConfig
+from cogail_lerobot.policies.cogail_alpha1.configuration_cogail_alpha1 import CogailAlpha1Config
+from cogail_lerobot.policies.cogail_bc.configuration_cogail_bc import CogailBcConfig
+from cogail_lerobot.policies.labels import keep_labels_as_complementary_data
+from cogail_lerobot.policies.ma_gail.configuration_ma_gail import MaGailConfig
+
+keep_labels_as_complementary_data()
+
+__all__ = ["OBS_HUMAN_ACTION", "CogailAlpha1Config", "CogailBcConfig", "CogailConfig", "MaGailConfig"]

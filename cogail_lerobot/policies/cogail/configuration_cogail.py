@@ -1,0 +1,152 @@
+"""Configuration of the Co-GAIL co-policy (Wang et al., CoRL 2021) as a LeRobot policy type."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from lerobot.configs import FeatureType, NormalizationMode, PreTrainedConfig
+from lerobot.optim import AdamConfig
+from lerobot.utils.constants import ACTION, OBS_PREFIX, OBS_STATE
+
+OBS_HUMAN_ACTION = OBS_PREFIX + "human_action"
+"""Key of the partner's current action (B, A_H) that ``z_mode="infer"`` reads in ``select_action``."""
+
+Z_MODES = ("prior", "infer")
+
+
+@PreTrainedConfig.register_subclass("cogail")
+@dataclass
+class CogailConfig(PreTrainedConfig):
+    """Configuration class for the Co-GAIL co-policy.
+
+    One Gaussian policy acts for both agents: its joint action is ``[a_H; a_R]`` (human half first), and it
+    reads the last ``history`` state frames plus a latent strategy code z. The strategy recognition net ψ
+    infers z from the history and the human's current action. Defaults are those of the original
+    2D-Fetch-Quest experiment.
+
+    The parameters you will most likely change are the ones that depend on the task: ``history``,
+    ``latent_dim`` and the hidden sizes. ``input_features`` / ``output_features`` come from the dataset
+    (``observation.state`` (S,) in, ``action`` (A,) out, with A even).
+
+    Args:
+        history: K, number of state frames the networks read (the current one and K-1 before it),
+            zero-padded at episode start, newest last; the input is flattened to (B, K*S).
+        latent_dim: Size of the strategy code z (0 removes z and ψ, as in MA-GAIL).
+        z_mode: What ``select_action`` does with z. "prior": z is drawn once per episode from
+            U(-1, 1)^latent_dim and the full joint action (the policy mean) is returned, as in self-play.
+            "infer": ψ re-infers z at every step from the history and ``observation.human_action``, and only
+            the robot half of the mean is returned, as in Co-GAIL's replay evaluation.
+        z_seed: Seed of the generator that draws z in "prior" mode; None seeds it from torch's global
+            RNG when the policy is built, so LeRobot's ``--seed`` decides it.
+        normalization_mapping: Identity for states and actions: Co-GAIL's states are already scaled to about
+            [0, 1] and its actions are cell deltas, and the networks were tuned on those units.
+        actor_hidden: Hidden sizes of the actor MLP (Tanh), input K*S + latent_dim.
+        critic_hidden: Hidden sizes of the critic MLP (Tanh), input K*S + latent_dim.
+        psi_hidden: Width of ψ's two hidden ReLU layers; ψ's input is K*S + A_H, its output tanh-squashed.
+        log_std_init: Initial value of the state-independent log standard deviation.
+        bc_weight: Weight of the behaviour-cloning MSE between the mean (random z) and the expert action.
+        lambda_z: Weight of L_z, the strategy reconstruction loss on rollouts (used by the GAIL trainer).
+        lambda_a: Weight of L_a, the human behaviour reconstruction loss on expert samples.
+        optimizer_lr: Adam learning rate of the optimiser preset (lerobot-train and the GAIL trainer).
+        optimizer_eps: Adam epsilon.
+        optimizer_grad_clip_norm: Gradient norm clip of the preset (the original clips PPO updates at 0.5).
+    """
+
+    # Input / output structure.
+    history: int = 10
+    latent_dim: int = 2
+    z_mode: str = "prior"
+    z_seed: int | None = None
+
+    normalization_mapping: dict[str, NormalizationMode] = field(
+        default_factory=lambda: {
+            "STATE": NormalizationMode.IDENTITY,
+            "ACTION": NormalizationMode.IDENTITY,
+        }
+    )
+
+    # Architecture.
+    actor_hidden: tuple[int, ...] = (64, 64)
+    critic_hidden: tuple[int, ...] = (64, 64)
+    psi_hidden: int = 64
+    log_std_init: float = 0.0
+
+    # Losses.
+    bc_weight: float = 1.0
+    lambda_z: float = 0.1
+    lambda_a: float = 0.1
+
+    # Optimiser preset.
+    optimizer_lr: float = 3e-4
+    optimizer_eps: float = 1e-5
+    optimizer_grad_clip_norm: float = 0.5
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.actor_hidden = tuple(self.actor_hidden)
+        self.critic_hidden = tuple(self.critic_hidden)
+        if self.history < 1:
+            raise ValueError(f"`history` must be at least 1 frame, got {self.history}.")
+        if self.latent_dim < 0:
+            raise ValueError(f"`latent_dim` must be >= 0, got {self.latent_dim}.")
+        if self.z_mode not in Z_MODES:
+            raise ValueError(f"`z_mode` must be one of {Z_MODES}, got {self.z_mode!r}.")
+        sizes = {"actor_hidden": self.actor_hidden, "critic_hidden": self.critic_hidden}
+        for name, hidden in sizes.items():
+            if not hidden or min(hidden) < 1:
+                raise ValueError(f"`{name}` needs at least one positive layer width, got {hidden}.")
+        if self.psi_hidden < 1:
+            raise ValueError(f"`psi_hidden` must be positive, got {self.psi_hidden}.")
+
+    @property
+    def uses_gail(self) -> bool:
+        """Whether the full objective needs the adversarial trainer (`cogail train`), not only lerobot-train."""
+        return True
+
+    @property
+    def state_dim(self) -> int:
+        """S, the size of one state frame."""
+        return self.robot_state_feature.shape[0]
+
+    @property
+    def action_dim(self) -> int:
+        """A, the size of the joint action."""
+        return self.action_feature.shape[0]
+
+    @property
+    def human_action_dim(self) -> int:
+        """A_H, the size of the human half (the first half) of the joint action."""
+        return self.action_dim // 2
+
+    def get_optimizer_preset(self) -> AdamConfig:
+        return AdamConfig(lr=self.optimizer_lr, eps=self.optimizer_eps, grad_clip_norm=self.optimizer_grad_clip_norm)
+
+    def get_scheduler_preset(self) -> None:
+        return None
+
+    def validate_features(self) -> None:
+        state = self.robot_state_feature
+        if state is None or state.type is not FeatureType.STATE or len(state.shape) != 1:
+            raise ValueError(
+                f"{self.type} needs a 1-D `{OBS_STATE}` input feature (one state frame); got input features "
+                f"{ {k: tuple(f.shape) for k, f in (self.input_features or {}).items()} }."
+            )
+        action = self.action_feature
+        if action is None or len(action.shape) != 1 or action.shape[0] % 2:
+            raise ValueError(
+                f"{self.type} needs a 1-D `{ACTION}` output feature of even size (human half, then robot "
+                f"half); got output features "
+                f"{ {k: tuple(f.shape) for k, f in (self.output_features or {}).items()} }."
+            )
+
+    @property
+    def observation_delta_indices(self) -> list[int]:
+        return list(range(1 - self.history, 1))
+
+    @property
+    def action_delta_indices(self) -> None:
+        return None
+
+    @property
+    def reward_delta_indices(self) -> None:
+        return None

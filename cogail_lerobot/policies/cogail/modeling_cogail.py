@@ -1,0 +1,298 @@
+"""Co-GAIL co-policy (Wang et al., "Co-GAIL: Learning Diverse Strategies for Human-Robot Collaboration").
+
+One Gaussian policy over the joint action ``[a_H; a_R]`` reads a K-frame state history and a latent strategy
+code z; the strategy recognition net ψ infers z from the history and the human's action. The adversarial
+part of the objective (discriminator reward, PPO, L_z) lives in ``cogail_lerobot.gail``; this module holds
+the networks and the offline part (behaviour cloning and L_a), which is what ``lerobot-train`` optimises.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections import deque
+
+import torch
+import torch.nn.functional as F  # noqa: N812
+from torch import Tensor, nn
+from torch.distributions import Normal
+
+from lerobot.policies.pretrained import PreTrainedPolicy
+from lerobot.utils.constants import ACTION, OBS_STATE
+
+from cogail_lerobot.data.schema import STRATEGY_LABEL
+from cogail_lerobot.policies.cogail.configuration_cogail import OBS_HUMAN_ACTION, CogailConfig
+
+logger = logging.getLogger(__name__)
+
+OBS_STATE_IS_PAD = OBS_STATE + "_is_pad"
+
+
+class CogailPolicy(PreTrainedPolicy):
+    """Co-GAIL co-policy: actor, critic, state-independent log-std and strategy recognition net ψ."""
+
+    config_class = CogailConfig
+    name = "cogail"
+
+    def __init__(self, config: CogailConfig, **kwargs):
+        """
+        Args:
+            config: Policy configuration; its input/output features must be set (``make_policy`` does it).
+            kwargs: ``dataset_stats`` / ``dataset_meta`` as passed by ``make_policy``; unused here.
+        """
+        super().__init__(config)
+        config.validate_features()
+        self.config = config
+        self.model = self._build_model()
+        self._z_generator = torch.Generator()
+        seed = config.z_seed if config.z_seed is not None else int(torch.randint(2**62, ()).item())
+        self.set_z_seed(seed)
+        self._logged_offline_objective = False
+        self.reset()
+
+    def _build_model(self) -> CogailModel:
+        return CogailModel(self.config)
+
+    def get_optim_params(self) -> dict:
+        return self.parameters()
+
+    def reset(self) -> None:
+        """Start a new episode: clear the online history and draw a new z at the next call."""
+        self._history: deque[Tensor] = deque(maxlen=self.config.history)
+        self._z: Tensor | None = None
+
+    def set_z_seed(self, seed: int) -> None:
+        """Reseed the generator that draws the per-episode z of ``z_mode="prior"``."""
+        self._z_generator.manual_seed(seed)
+
+    def distribution(self, obs: Tensor, z: Tensor) -> Normal:
+        """Per-dimension Gaussian over the joint action (sum ``log_prob`` over the last dim for the joint)."""
+        mean = self.model.actor(obs, z)
+        return Normal(mean, self.model.log_std.exp().expand_as(mean))
+
+    def history_from_batch(self, batch: dict[str, Tensor]) -> Tensor:
+        """The flattened (B, K*S) history the networks read, oldest frame first.
+
+        ``observation.state`` of shape (B, K, S) is a dataset window (the config's delta indices): frames
+        flagged in ``observation.state_is_pad`` lie before the episode start and become zeros, as in the
+        original's zero-padded history. Shape (B, S) is one new frame: it is appended to the policy's own
+        online history (cleared by ``reset()``), which is zero-padded the same way, so both paths give the
+        same input for the same episode prefix.
+        """
+        k, s = self.config.history, self.config.state_dim
+        state = _checked(batch, OBS_STATE)
+        if state.ndim == 3 and state.shape[1:] == (k, s):
+            pad = batch.get(OBS_STATE_IS_PAD)
+            if pad is not None:
+                state = state.masked_fill(pad.to(torch.bool).unsqueeze(-1), 0.0)
+            return state.flatten(1).to(self.model.log_std.dtype)
+        if state.ndim == 2 and state.shape[1] == s:
+            return self._push_frame(state.to(self.model.log_std.dtype))
+        raise ValueError(
+            f"batch['{OBS_STATE}'] has shape {tuple(state.shape)}, but this {self.name} policy reads "
+            f"(B, {k}, {s}) dataset windows (history={k}, state_dim={s}) or single frames (B, {s}). Load "
+            f"datasets with the policy's observation_delta_indices, and check that the dataset's state "
+            f"matches the one the policy was built for."
+        )
+
+    def _push_frame(self, state: Tensor) -> Tensor:
+        if self._history and self._history[-1].shape[0] != state.shape[0]:
+            raise ValueError(
+                f"The batch size changed from {self._history[-1].shape[0]} to {state.shape[0]} within an "
+                f"episode; call policy.reset() when the environments reset."
+            )
+        if not self._history:
+            self._history.extend(torch.zeros_like(state) for _ in range(self.config.history - 1))
+        self._history.append(state)
+        return torch.cat(list(self._history), dim=1)
+
+    @torch.no_grad()
+    def select_action(self, batch: dict[str, Tensor]) -> Tensor:
+        """The policy mean for the current step.
+
+        ``z_mode="prior"``: the full joint action (B, A) for a z drawn once per episode from U(-1, 1).
+        ``z_mode="infer"``: the robot half (B, A - A_H), with z = ψ(history, ``observation.human_action``).
+        """
+        self.eval()
+        obs = self.history_from_batch(batch)
+        if self.config.z_mode == "infer":
+            return self.model.actor(obs, self._inferred_z(batch, obs))[:, self.config.human_action_dim :]
+        if self._z is None:
+            self._z = uniform_codes(obs.shape[0], self.config.latent_dim, obs, self._z_generator)
+        elif self._z.shape[0] != obs.shape[0]:
+            raise ValueError(
+                f"The batch size changed from {self._z.shape[0]} to {obs.shape[0]} within an episode; call "
+                f"policy.reset() when the environments reset."
+            )
+        return self.model.actor(obs, self._z)
+
+    def _inferred_z(self, batch: dict[str, Tensor], obs: Tensor) -> Tensor:
+        if self.model.psi is None:
+            return obs.new_zeros(obs.shape[0], 0)
+        a_h = self.config.human_action_dim
+        if OBS_HUMAN_ACTION not in batch:
+            raise ValueError(
+                f"z_mode='infer' needs batch['{OBS_HUMAN_ACTION}'] of shape (B, {a_h}): the human partner's "
+                f"action of the current step, from which ψ infers z. Provide it (e.g. from a replayed demo) "
+                f"or use z_mode='prior' for self-play."
+            )
+        human = _checked(batch, OBS_HUMAN_ACTION)
+        if tuple(human.shape) != (obs.shape[0], a_h):
+            raise ValueError(
+                f"batch['{OBS_HUMAN_ACTION}'] has shape {tuple(human.shape)}; expected ({obs.shape[0]}, {a_h}) "
+                f"(the human half of the policy's {self.config.action_dim}-D joint action)."
+            )
+        return self.model.psi(obs, human.to(obs.dtype))
+
+    def predict_action_chunk(self, batch: dict[str, Tensor]) -> Tensor:
+        raise NotImplementedError(f"{self.name} predicts one action per step; use select_action.")
+
+    def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict]:
+        """The offline part of the objective on a dataset batch (what lerobot-train optimises)."""
+        state = batch.get(OBS_STATE)
+        if state is not None and state.ndim != 3:
+            raise ValueError(
+                f"forward() needs dataset windows batch['{OBS_STATE}'] of shape (B, {self.config.history}, "
+                f"{self.config.state_dim}), got {tuple(state.shape)}: load the dataset with the policy's "
+                f"observation_delta_indices (lerobot-train does)."
+            )
+        obs = self.history_from_batch(batch)
+        actions = _checked(batch, ACTION)
+        if tuple(actions.shape) != (obs.shape[0], self.config.action_dim):
+            raise ValueError(
+                f"batch['{ACTION}'] has shape {tuple(actions.shape)}; this policy predicts "
+                f"({obs.shape[0]}, {self.config.action_dim}) joint actions."
+            )
+        loss, info = self.offline_losses(obs, actions.to(obs.dtype), batch.get(STRATEGY_LABEL))
+        if self.config.uses_gail and not self._logged_offline_objective:
+            self._logged_offline_objective = True
+            terms = ", ".join(key for key in info if key != "loss")
+            logger.warning(
+                "%s: forward() trains the offline part of the objective only (%s); the adversarial part "
+                "(discriminator reward and PPO updates) runs in `cogail train`.",
+                self.name,
+                terms,
+            )
+        return loss, info
+
+    def offline_losses(
+        self,
+        obs: Tensor,
+        actions: Tensor,
+        labels: Tensor | None = None,
+        generator: torch.Generator | None = None,
+    ) -> tuple[Tensor, dict[str, float]]:
+        """Weighted sum of the offline loss terms on expert samples, and each unweighted term for logging.
+
+        Args:
+            obs: (B, K*S) flattened histories.
+            actions: (B, A) expert joint actions.
+            labels: (B,) or (B, 1) strategy labels; read only by types with a strategy classifier.
+            generator: Draws the behaviour-cloning z ~ U(-1, 1); None uses torch's global RNG.
+        """
+        terms = self._loss_terms(obs, actions, labels, generator)
+        loss = sum((weight * value for weight, value in terms.values()), obs.new_zeros(()))
+        return loss, {"loss": loss.item(), **{name: value.item() for name, (_, value) in terms.items()}}
+
+    def _loss_terms(
+        self, obs: Tensor, actions: Tensor, labels: Tensor | None, generator: torch.Generator | None
+    ) -> dict[str, tuple[float, Tensor]]:
+        """(weight, unweighted value) of each offline term, by the name it is logged under.
+
+        A term whose weight is 0 is left out: it would train nothing, so its value would mean nothing.
+        """
+        terms = {}
+        if self.config.bc_weight:
+            z = uniform_codes(obs.shape[0], self.config.latent_dim, obs, generator)
+            terms["bc_loss"] = (self.config.bc_weight, F.mse_loss(self.model.actor(obs, z), actions))
+        if self.model.psi is not None and self.config.lambda_a:
+            terms["la_loss"] = (self.config.lambda_a, self.model.human_reconstruction_error(obs, actions))
+        return terms
+
+
+def uniform_codes(n: int, dim: int, like: Tensor, generator: torch.Generator | None = None) -> Tensor:
+    """(n, dim) codes from U(-1, 1) on ``like``'s device and dtype, drawn by ``generator`` if given."""
+    device = generator.device if generator is not None else like.device
+    codes = torch.rand(n, dim, generator=generator, device=device) * 2 - 1
+    return codes.to(device=like.device, dtype=like.dtype)
+
+
+def _checked(batch: dict[str, Tensor], key: str) -> Tensor:
+    """``batch[key]``, after making sure it exists and is finite (a NaN would silently poison training)."""
+    if key not in batch:
+        raise ValueError(f"The batch has no `{key}`; it has {sorted(batch)}.")
+    value = batch[key]
+    finite = torch.isfinite(value)
+    if not finite.all():
+        where = tuple((~finite).nonzero()[0].tolist())
+        raise ValueError(
+            f"batch['{key}'] (shape {tuple(value.shape)}) contains NaN or inf, first at index {where}; "
+            "fix the dataset or environment that produced it."
+        )
+    return value
+
+
+class CogailModel(nn.Module):
+    """The networks of the co-policy; every one of them reads the flattened history ``obs`` (B, K*S)."""
+
+    def __init__(self, config: CogailConfig):
+        super().__init__()
+        self.human_action_dim = config.human_action_dim
+        obs_dim = config.history * config.state_dim
+        self.actor = ConcatMLP(obs_dim + config.latent_dim, config.actor_hidden, config.action_dim, nn.Tanh)
+        self.critic = ConcatMLP(
+            obs_dim + config.latent_dim, config.critic_hidden, 1, nn.Tanh, head_gain=math.sqrt(2)
+        )
+        self.log_std = nn.Parameter(torch.full((config.action_dim,), float(config.log_std_init)))
+        self.psi: ConcatMLP | None = None
+        if config.latent_dim:
+            self.psi = ConcatMLP(
+                obs_dim + config.human_action_dim,
+                (config.psi_hidden, config.psi_hidden),
+                config.latent_dim,
+                nn.ReLU,
+                head_gain=math.sqrt(2),
+                out_activation=nn.Tanh,
+            )
+
+    def human_reconstruction_error(self, obs: Tensor, actions: Tensor) -> Tensor:
+        """Unweighted L_a: mean ‖a_H − μ_H(obs, ψ(obs, a_H))‖₂ over expert samples (plain, not squared)."""
+        human = actions[:, : self.human_action_dim]
+        mean = self.actor(obs, self.psi(obs, human))
+        return torch.linalg.vector_norm(human - mean[:, : self.human_action_dim], dim=1).mean()
+
+
+class ConcatMLP(nn.Module):
+    """MLP over the concatenation of its inputs, orthogonally initialised as in the original code.
+
+    Hidden layers get gain √2, the head ``head_gain`` (1 for the action mean, as its Gaussian head has);
+    biases start at zero.
+    """
+
+    def __init__(
+        self,
+        in_dim: int,
+        hidden: tuple[int, ...],
+        out_dim: int,
+        activation: type[nn.Module],
+        head_gain: float = 1.0,
+        out_activation: type[nn.Module] | None = None,
+    ):
+        super().__init__()
+        layers: list[nn.Module] = []
+        for width in hidden:
+            layers += [_orthogonal(nn.Linear(in_dim, width), math.sqrt(2)), activation()]
+            in_dim = width
+        layers.append(_orthogonal(nn.Linear(in_dim, out_dim), head_gain))
+        if out_activation is not None:
+            layers.append(out_activation())
+        self.net = nn.Sequential(*layers)
+
+    def forward(self, *inputs: Tensor) -> Tensor:
+        return self.net(torch.cat(inputs, dim=-1))
+
+
+def _orthogonal(layer: nn.Linear, gain: float) -> nn.Linear:
+    nn.init.orthogonal_(layer.weight, gain=gain)
+    nn.init.zeros_(layer.bias)
+    return layer

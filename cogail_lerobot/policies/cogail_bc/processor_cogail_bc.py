@@ -1,0 +1,23 @@
+"""Pre- and post-processing pipelines of the behaviour-cloning baseline: Co-GAIL's."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+
+from lerobot.processor import PolicyAction, PolicyProcessorPipeline
+
+from cogail_lerobot.policies.cogail.processor_cogail import make_cogail_pre_post_processors
+from cogail_lerobot.policies.cogail_bc.configuration_cogail_bc import CogailBcConfig
+
+
+def make_cogail_bc_pre_post_processors(
+    config: CogailBcConfig,
+    dataset_stats: dict[str, dict[str, torch.Tensor]] | None = None,
+) -> tuple[
+    PolicyProcessorPipeline[dict[str, Any], dict[str, Any]],
+    PolicyProcessorPipeline[PolicyAction, PolicyAction],
+]:
+    """Creates the BC baseline's pipelines, which are Co-GAIL's (see ``make_cogail_pre_post_processors``)."""
+    return make_cogail_pre_post_processors(config, dataset_stats)
