@@ -38,14 +38,14 @@ class _BlockGrid:
         # doors), or a large number where nothing blocks.
         self.rank = np.full((2**n_doors, size, size), np.iinfo(np.int32).max, dtype=np.int64)
         for state in range(2**n_doors):
-            for i, (c, r) in enumerate(level.walls):
+            for c, r in level.walls:
                 self.rank[state, r + pad, c + pad] = r * 10 + c
             for d, (c, r) in enumerate(level.doors):
                 if not (state >> d) & 1:
                     self.rank[state, r + pad, c + pad] = 1000 + r * 10 + c
 
     def first_block(self, doors: np.ndarray, gcol: np.ndarray, grow: np.ndarray):
-        """(found, block_col, block_row) of the first blocking cell a 1x1 box at tenths (gcol, grow) overlaps."""
+        """(found, col, row) of the first blocking cell that a 1x1 box at tenths (gcol, grow) overlaps."""
         c0, r0 = np.floor_divide(gcol, 10), np.floor_divide(grow, 10)
         spans_c, spans_r = (gcol % 10) != 0, (grow % 10) != 0
         best = np.full(gcol.shape, np.iinfo(np.int32).max, dtype=np.int64)
@@ -64,7 +64,8 @@ def _limit_axis(block: np.ndarray, pos: np.ndarray, delta: np.ndarray):
     before, after = block - 1, block + 1
     stop_before = (pos <= before) & (pos + delta > before)
     stop_after = (pos >= after) & (pos + delta < after)
-    new = np.where(stop_before, np.round(before - pos, 1), np.where(stop_after, np.round(after - pos, 1), delta))
+    new = np.where(stop_after, np.round(after - pos, 1), delta)
+    new = np.where(stop_before, np.round(before - pos, 1), new)
     return new, np.abs(new - delta)
 
 
@@ -87,9 +88,7 @@ def correct_moves(
         doors_t, pc, pr, dc, dr = doors[todo], pos_c[todo], pos_r[todo], d_c[todo], d_r[todo]
         hit, bc, br = grid.first_block(doors_t, tenths(pc, dc), tenths(pr, dr))
         if not hit.all():
-            todo, doors_t, pc, pr, dc, dr, bc, br = (
-                x[hit] for x in (todo, doors_t, pc, pr, dc, dr, bc, br)
-            )
+            todo, doors_t, pc, pr, dc, dr, bc, br = (x[hit] for x in (todo, doors_t, pc, pr, dc, dr, bc, br))
         if todo.size == 0:
             break
         dr_a, change_a = _limit_axis(br, pr, dr)

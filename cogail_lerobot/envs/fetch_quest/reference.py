@@ -104,15 +104,16 @@ class ReferenceFetchQuest:
 
     def blocking(self) -> list[tuple[int, int]]:
         walls = [tuple(w) for w in self.level.walls]
-        return walls + [tuple(d) for d, is_open in zip(self.level.doors, self.door_open) if not is_open]
+        return walls + [
+            tuple(d) for d, is_open in zip(self.level.doors, self.door_open, strict=True) if not is_open
+        ]
 
     def state(self) -> np.ndarray:
         (hc, hr), (rc, rr) = self.agents
         d0, d1 = self.diamonds
         values = [hc, hr, rc, rr, d1[0], d1[1], d0[0], d0[1]]
-        return np.array(
-            [v / 10.0 for v in values] + [float(self.door_open[1]), float(self.door_open[0])], dtype=np.float32
-        )
+        doors = [float(self.door_open[1]), float(self.door_open[0])]
+        return np.array([v / 10.0 for v in values] + doors, dtype=np.float32)
 
     def _near(self, pos: list[float], cells, radius: float) -> int:
         for i, cell in enumerate(cells):
