@@ -79,6 +79,7 @@ class Spot:
 
     @property
     def regions(self) -> frozenset[str]:
+        """The ``REGIONS`` holding the whole box; walking between two spots that share one is safe."""
         return frozenset(
             name
             for name, (lo, hi) in REGIONS.items()
@@ -86,8 +87,8 @@ class Spot:
         )
 
 
-def _point(col: int, row: int, precise: bool = True) -> Spot:
-    return Spot((col, row), (col, row), tol=0, precise=precise)
+def _point(col: int, row: int) -> Spot:
+    return Spot((col, row), (col, row), tol=0, precise=True)
 
 
 HUB = Spot((40, 40), (60, 50))
@@ -97,7 +98,10 @@ DETOURS = {
     "centre": Spot((35, 25), (55, 65)),
     "lower_right": Spot((40, 50), (75, 70)),
 }
-STARTS = (_point(*(10 * c for c in DEFAULT_LEVEL.human_start)), _point(*(10 * c for c in DEFAULT_LEVEL.robot_start)))
+STARTS = (
+    _point(*(10 * c for c in DEFAULT_LEVEL.human_start)),
+    _point(*(10 * c for c in DEFAULT_LEVEL.robot_start)),
+)
 # Per pocket k (diamond k behind door k, opened by button k): where the fetcher waits for the door,
 # the spot in front of the door it enters from (exactly on the corridor's column), the diamond, and the
 # spot it leaves to, clear of the door so the presser may let go.
@@ -113,6 +117,8 @@ FLAG_OF_DIAMOND = (_point(80, 80), _point(10, 10))
 
 @dataclass(frozen=True)
 class Waypoint:
+    """One step of a plan: where to go, and what must hold before the agent leaves for it."""
+
     spot: Spot
     gate: int = _OPEN
     gate_arg: int = 0
@@ -134,8 +140,8 @@ class _PlanBuilder:
     def go(self, agent: int, spot: Spot, gate=(_OPEN, 0), alt: Spot | None = None, alt_chance=0.0) -> int:
         """Walk to ``spot`` (maybe via a detour, via the centre when no region holds both ends).
 
-        Every waypoint of the leg carries the gate: gates only ever open for good, so repeating one is
-        harmless, and the first visited waypoint of the leg is then always gated, detour or not.
+        Every waypoint of the leg carries the gate: a partner gate never closes again once open, so
+        repeating it is harmless, and the first visited waypoint of the leg is gated, detour or not.
         """
         plan, start = self.plans[agent], self.at[agent]
         shared = start.regions & spot.regions
@@ -277,7 +283,9 @@ class _Controllers:
             gate, arg = _at(self.gate, nxt), _at(self.gate_arg, nxt)
             door = np.take_along_axis(door_open, np.where(gate == _DOOR, arg, 0), axis=1)
             partner_reached = self.reached[:, ::-1]
-            open_ = (gate == _OPEN) | ((gate == _DOOR) & door) | ((gate == _PARTNER) & (partner_reached >= arg))
+            open_ = (
+                (gate == _OPEN) | ((gate == _DOOR) & door) | ((gate == _PARTNER) & (partner_reached >= arg))
+            )
             move_on = here & (self.idx < self.count - 1) & open_
             if not move_on.any():
                 break

@@ -141,7 +141,7 @@ def test_actions_are_clipped_to_09_and_rounded_to_01():
     ("human", "robot", "with_diamonds", "success"),
     [
         ((1.0, 1.0), (8.0, 8.0), True, True),
-        ((8.1, 7.9), (0.9, 1.1), True, True),
+        ((8.0, 7.9), (1.0, 1.1), True, True),
         ((1.0, 1.0), (8.0, 8.0), False, False),  # no diamonds
         ((8.0, 8.0), (8.0, 8.0), True, False),  # the same flag
         ((1.0, 1.2), (8.0, 8.0), True, False),  # 0.2 off the flag

@@ -71,10 +71,9 @@ def test_the_move_table_equals_the_reference_rule_where_float_ties_decide():
     doors = rng.integers(0, 4, n)
     col, row = rng.integers(10, 81, n), rng.integers(10, 81, n)
     dcol, drow = rng.integers(-9, 10, n), rng.integers(-9, 10, n)
-    table = move_table().lookup(doors, col, row, dcol, drow)
+    table = move_table().lookup(doors, np.stack([col, row])[None], np.stack([dcol, drow])[None])[0]
     direct = correct_moves(DEFAULT_LEVEL, doors, col, row, dcol, drow)
-    np.testing.assert_array_equal(table[0], direct[0])
-    np.testing.assert_array_equal(table[1], direct[1])
+    np.testing.assert_array_equal(table, np.stack(direct))
     checked = 0
     for i in rng.choice(n, 3000, replace=False):
         blocking = [tuple(w) for w in DEFAULT_LEVEL.walls]

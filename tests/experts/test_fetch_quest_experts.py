@@ -128,8 +128,12 @@ def test_consecutive_waypoints_share_a_region_outside_the_pockets(strategy):
 
 @pytest.mark.parametrize(
     ("strategies", "seeds", "message"),
-    [([0, 4], [0, 1], "Unknown Fetch-Quest strategies \\[4\\]"), ([0, 1], [0], "one seed per episode"),
-     ([0.5], [0], "integer labels"), ([-1], [0], "strategies \\[-1\\]")],
+    [
+        ([0, 4], [0, 1], "Unknown Fetch-Quest strategies \\[4\\]"),
+        ([0, 1], [0], "one seed per episode"),
+        ([0.5], [0], "integer labels"),
+        ([-1], [0], "strategies \\[-1\\]"),
+    ],
 )
 def test_bad_input_is_rejected_with_the_problem_named(strategies, seeds, message):
     with pytest.raises(ValueError, match=message):

@@ -109,6 +109,8 @@ def correct_moves(
 class MoveTable:
     """Corrected (dcol, drow) in tenths for every (door state, col, row, dcol, drow) of a level.
 
+    ``moves[flat index]`` is the int8 pair; ``lookup`` turns batches of cases into flat indices.
+
     Positions cover the level's interior [1, 8] cells. The build checks that no move from a position
     clear of walls ends overlapping one, so a simulator that starts clear stays clear and in range.
     Building takes a few seconds; the table is cached on disk, keyed by the level and this module.
@@ -120,18 +122,21 @@ class MoveTable:
         n_doors = 2 ** len(level.doors)
         self.shape = (n_doors, n_pos, n_pos, N_DELTAS, N_DELTAS)
         self.strides = np.array([int(np.prod(self.shape[i + 1 :])) for i in range(5)], dtype=np.intp)
+        self._offset = -self.lo * (self.strides[1] + self.strides[2]) + MAX_DELTA * (
+            self.strides[3] + self.strides[4]
+        )
         cached = _cache_path(level)
         if cached.exists():
-            with np.load(cached) as table:
-                self.dcol, self.drow = table["dcol"], table["drow"]
+            self.moves = np.load(cached)
         else:
-            self.dcol, self.drow = self._build(level)
+            self.moves = self._build(level)
             cached.parent.mkdir(parents=True, exist_ok=True)
-            tmp = cached.with_suffix(f".{os.getpid()}.tmp.npz")
-            np.savez(tmp, dcol=self.dcol, drow=self.drow)
+            tmp = cached.with_suffix(f".{os.getpid()}.tmp.npy")
+            np.save(tmp, self.moves)
             os.replace(tmp, cached)
+        self._packed = np.ascontiguousarray(self.moves).view(np.int16).ravel()
 
-    def _build(self, level: Level) -> tuple[np.ndarray, np.ndarray]:
+    def _build(self, level: Level) -> np.ndarray:
         axes = [np.arange(self.shape[0]), *[np.arange(self.lo, self.hi + 1)] * 2]
         axes += [np.arange(-MAX_DELTA, MAX_DELTA + 1)] * 2
         doors, c, r, dc, dr = (a.ravel() for a in np.meshgrid(*axes, indexing="ij"))
@@ -142,20 +147,26 @@ class MoveTable:
         clear_end = ~walls_only.first_block(all_open, c + dcol, r + drow)[0]
         if (clear_start & ~clear_end).any():
             raise RuntimeError("A corrected move ends inside a wall; the move table cannot cover this level.")
-        return dcol, drow
+        return np.stack([dcol, drow], axis=1)
 
-    def lookup(self, doors: np.ndarray, col: np.ndarray, row: np.ndarray, dcol: np.ndarray, drow: np.ndarray):
-        """Corrected deltas (tenths) for batches of positions and rounded deltas (all in tenths)."""
+    def lookup(self, doors: np.ndarray, positions: np.ndarray, deltas: np.ndarray) -> np.ndarray:
+        """Corrected deltas for agents at ``positions`` (agent, col/row, N) asking for ``deltas`` of the
+        same shape, all in tenths, against door states ``doors`` (N,); returns (agent, col/row, N)."""
         s = self.strides
-        offset = -self.lo * (s[1] + s[2]) + MAX_DELTA * (s[3] + s[4])
-        flat = doors * s[0] + col * s[1] + row * s[2] + dcol * s[3] + drow * s[4] + offset
-        return self.dcol[flat], self.drow[flat]
+        flat = positions[:, 0] * s[1]
+        flat += positions[:, 1] * s[2]
+        flat += deltas[:, 0] * s[3]
+        flat += deltas[:, 1] * s[4]
+        flat += doors * s[0] + self._offset
+        # Each (dcol, drow) int8 pair is fetched as one int16 with ``take`` (far faster than fancy
+        # indexing), then split back into its two int8 halves.
+        return self._packed.take(flat).view(np.int8).reshape(*flat.shape, 2).transpose(0, 2, 1)
 
 
 def _cache_path(level: Level) -> Path:
     key = hashlib.sha256(Path(__file__).read_bytes() + repr(level).encode()).hexdigest()[:16]
     root = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "cogail_lerobot"
-    return root / f"fetch_quest_moves-{key}.npz"
+    return root / f"fetch_quest_moves-{key}.npy"
 
 
 @lru_cache(maxsize=4)

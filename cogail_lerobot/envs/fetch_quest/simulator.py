@@ -54,26 +54,28 @@ class FetchQuestSim:
             raise ValueError(f"num_envs must be at least 1, got {num_envs}.")
         self.num_envs, self.level, self.max_steps = num_envs, level, max_steps
         self.table = move_table(level)
-        self._start = np.array([level.human_start, level.robot_start], dtype=np.intp)[:, :, None] * 10
-        self._diamond_home = level.diamonds.astype(np.intp)[:, :, None] * 10
-        self._buttons = level.buttons.astype(np.intp)[:, :, None] * 10
-        self._flags = level.flags.astype(np.intp)[:, :, None] * 10
+        self._zones = _zone_table(level, self.table.lo, self.table.hi)
+        self._zone_origin = self.table.lo * (self._zones.shape[1] + 1)
         n = num_envs
-        self.agents = np.empty((2, 2, n), dtype=np.intp)
-        """(agent, col/row, N) positions in tenths; agent 0 is the human."""
-        self.diamonds = np.empty((2, 2, n), dtype=np.intp)
-        """(diamond, col/row, N) positions in tenths; diamond 0 is D0 at (8, 2)."""
+        # One (8, N) array in the state's order: human, robot, D1, D0 (col, row each).
+        self._pos = np.empty((8, n), dtype=np.intp)
+        self.agents = self._pos[0:4].reshape(2, 2, n)
+        """(agent, col/row, N) positions in tenths; agent 0 is the human. A view of the state array."""
+        self.diamonds = self._pos[4:8].reshape(2, 2, n)[::-1]
+        """(diamond, col/row, N) positions in tenths; diamond 0 is D0 at (8, 2). A view."""
         self.door_open = np.empty((2, n), dtype=bool)
         self.held = np.empty((2, n), dtype=np.intp)
         """(agent, N) index of the diamond each agent holds, -1 for none."""
         self.steps = np.empty(n, dtype=np.int64)
+        self._start = np.array([*level.human_start, *level.robot_start], dtype=np.intp)
+        self._diamond_home = level.diamonds.astype(np.intp)
         self.reset()
 
     def reset(self, mask: np.ndarray | None = None) -> np.ndarray:
         """Reset all episodes (or those where ``mask`` is True); returns the (N, 10) states."""
         idx = slice(None) if mask is None else np.asarray(mask, dtype=bool)
-        self.agents[..., idx] = self._start
-        self.diamonds[..., idx] = self._diamond_home
+        self._pos[0:4, idx] = self._start[:, None] * 10
+        self.diamonds[..., idx] = self._diamond_home[:, :, None] * 10
         self.door_open[:, idx] = False
         self.held[:, idx] = -1
         self.steps[idx] = 0
@@ -81,9 +83,10 @@ class FetchQuestSim:
 
     def states(self) -> np.ndarray:
         """(N, 10) float32 states in the original order: agents, D1, D0 (each /10), door1, door0."""
-        positions = np.concatenate([self.agents.reshape(4, -1), self.diamonds[::-1].reshape(4, -1)])
         out = np.empty((self.num_envs, STATE_DIM), dtype=np.float32)
-        out[:, :8] = (positions / 10.0 / 10.0).T
+        cells = self._pos / 10.0
+        cells /= 10.0  # the original's float(col) / 10.0, with col = tenths / 10 as a float64
+        out[:, :8] = cells.T
         out[:, 8] = self.door_open[1]
         out[:, 9] = self.door_open[0]
         return out
@@ -96,18 +99,19 @@ class FetchQuestSim:
         if not np.isfinite(actions).all():
             raise ValueError("actions contain NaN or inf; the game needs finite deltas.")
         # Clip, then round to 0.1 in float32 as the original does; keep the tenths as integers.
-        clipped = np.clip(actions.astype(np.float32), -ACTION_LIMIT, ACTION_LIMIT)
-        tenths = np.rint(clipped * np.float32(10)).astype(np.intp).T
-        doors = door_code(self.door_open)  # both agents move against the previous step's doors
-        for agent in range(2):
-            pos = self.agents[agent]
-            dcol, drow = self.table.lookup(doors, pos[0], pos[1], tenths[2 * agent], tenths[2 * agent + 1])
-            pos[0] += dcol
-            pos[1] += drow
-            for diamond in range(2):
-                carried = self.held[agent] == diamond
-                self.diamonds[diamond, 0] += dcol * carried
-                self.diamonds[diamond, 1] += drow * carried
+        scaled = np.array(actions.T, dtype=np.float32, order="C")  # a copy: never edit the caller's array
+        np.clip(scaled, -ACTION_LIMIT, ACTION_LIMIT, out=scaled)
+        scaled *= np.float32(10)
+        tenths = np.rint(scaled, out=scaled).astype(np.intp).reshape(2, 2, -1)
+        # Agents never block each other and both move against the previous step's doors, so the two
+        # corrections are independent lookups done together; human-then-robot order only matters for
+        # a diamond both hold, whose two moves add up either way.
+        moved = self.table.lookup(door_code(self.door_open), self.agents, tenths)
+        self.agents += moved
+        # A held diamond moves with its holder (by both agents' moves if both hold it).
+        for diamond in range(2):
+            carried = moved * (self.held == diamond)[:, None]
+            self.diamonds[diamond] += carried[0] + carried[1]
         self._update_contacts()
         success = self._success()
         self.steps += 1
@@ -117,21 +121,45 @@ class FetchQuestSim:
         states = self.reset(done) if done.any() else final_states
         return StepResult(states, success, truncated, final_states)
 
-    def _near(self, targets: np.ndarray, radius: int) -> np.ndarray:
-        """(agent, target, N) bool: agent within ``radius`` tenths of each target on both axes."""
-        diff = np.abs(self.agents[:, None] - targets[None])
-        return (diff[:, :, 0] <= radius) & (diff[:, :, 1] <= radius)
-
     def _update_contacts(self) -> None:
-        self.door_open[:] = self._near(self._buttons, _BUTTON_TENTHS).any(axis=0)
-        near_diamond = self._near(self.diamonds, _PICK_TENTHS)
-        # The first diamond in the level's order wins when an agent is near both.
-        self.held[:] = np.where(near_diamond[:, 0], 0, np.where(near_diamond[:, 1], 1, -1))
+        zones = self._zones.take(
+            self.agents[:, 0] * self._zones.shape[1] + self.agents[:, 1] - self._zone_origin
+        )
+        self._agent_zones = zones
+        pressed = zones[0] | zones[1]
+        self.door_open[0] = pressed & _ON_BUTTON0
+        self.door_open[1] = pressed & _ON_BUTTON1
+        # Within 0.15 of a diamond on both axes; the first diamond in the level's order wins.
+        # |gap| <= r as one unsigned comparison: gap + r wraps to a huge number when gap < -r.
+        close = (self.agents[:, None] - self.diamonds[None] + _PICK_TENTHS).view(np.uintp) <= 2 * _PICK_TENTHS
+        near = close[:, :, 0] & close[:, :, 1]
+        self.held[:] = np.where(near[:, 0], 0, np.where(near[:, 1], 1, -1))
 
     def _success(self) -> np.ndarray:
-        on_flag = self._near(self._flags, _PICK_TENTHS).any(axis=1)
-        apart = np.abs(self.agents[0] - self.agents[1]) > _SEPARATION_TENTHS
-        return on_flag.all(axis=0) & (self.held >= 0).all(axis=0) & apart.all(axis=0)
+        on_flags = (self._agent_zones[0] & self._agent_zones[1] & _ON_FLAG).astype(bool)
+        apart = (np.abs(self.agents[0] - self.agents[1]) > _SEPARATION_TENTHS).all(axis=0)
+        return on_flags & apart & (self.held >= 0).all(axis=0)
+
+
+_ON_BUTTON0, _ON_BUTTON1, _ON_FLAG = 1, 2, 4
+
+
+def _zone_table(level: Level, lo: int, hi: int) -> np.ndarray:
+    """zones[col - lo, row - lo]: bits for standing on button 0, button 1, or any flag, per position."""
+    grid = np.arange(lo, hi + 1)
+    col, row = np.meshgrid(grid, grid, indexing="ij")
+
+    def near(cells: np.ndarray, radius: int) -> np.ndarray:
+        cells = cells[:, :, None, None] * 10
+        return (np.abs(col - cells[:, 0]) <= radius) & (np.abs(row - cells[:, 1]) <= radius)
+
+    buttons = near(level.buttons, _BUTTON_TENTHS)
+    zones = (
+        buttons[0] * _ON_BUTTON0
+        + buttons[1] * _ON_BUTTON1
+        + near(level.flags, _PICK_TENTHS).any(0) * _ON_FLAG
+    )
+    return zones.astype(np.uint8)
 
 
 class StateHistory:
