@@ -78,6 +78,28 @@ def make_episodes() -> Callable[..., list[Episode]]:
     return random_episodes
 
 
+def original_recording(episode: Episode) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """An episode as Co-GAIL's recorder writes a demo file: every state (positions in cells) with the
+    action that led to it, the first line with a zero action. Returns (T+1) states, actions and lines."""
+    sim = FetchQuestSim(1)
+    states = [sim.states()[0]]
+    for action in episode.actions:
+        states.append(sim.step(action[None]).final_states[0])
+    states = np.stack(states)
+    np.testing.assert_array_equal(states[:-1], episode.states)
+    actions = np.concatenate([np.zeros((1, len(ACTION_NAMES)), np.float32), episode.actions])
+    raw = states.astype(np.float64)
+    raw[:, :8] = np.round(raw[:, :8] * 10, 1)
+    lines = [" ".join(repr(float(v)) for v in [*s, *a]) for s, a in zip(raw, actions, strict=True)]
+    return states, actions, lines
+
+
+@pytest.fixture
+def record_original() -> Callable[[Episode], tuple[np.ndarray, np.ndarray, list[str]]]:
+    """``record_original(episode) -> (states, actions, lines)`` in Co-GAIL's demo-file format."""
+    return original_recording
+
+
 @pytest.fixture
 def make_tiny_dataset(tmp_path: Path) -> Callable[..., Path]:
     """Builder of a tiny cogail LeRobotDataset on disk; returns its root.

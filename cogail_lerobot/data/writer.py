@@ -18,7 +18,6 @@ import shutil
 import tempfile
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
-from unittest import mock
 
 import numpy as np
 from lerobot.datasets import dataset_writer
@@ -129,9 +128,7 @@ def load_split(root: str | Path) -> dict[str, list[int]]:
 def open_dataset(root: str | Path, **kwargs) -> LeRobotDataset:
     """Open a local cogail dataset for reading without knowing its repo id (it is in the metadata)."""
     root = Path(root).expanduser()
-    return LeRobotDataset(
-        load_metadata(root)["repo_id"], root=root, video_backend=_VIDEO_BACKEND, **kwargs
-    )
+    return LeRobotDataset(load_metadata(root)["repo_id"], root=root, video_backend=_VIDEO_BACKEND, **kwargs)
 
 
 def _check_episodes(episodes: Sequence[Episode], state_dim: int, action_dim: int) -> None:
@@ -197,8 +194,16 @@ def _state_only_saving(dataset: LeRobotDataset) -> Iterator[None]:
     if dataset.meta.camera_keys:
         yield
         return
-    with mock.patch.object(dataset_writer, "embed_images", lambda ep_dataset: ep_dataset):
+    embed_images = dataset_writer.embed_images
+    dataset_writer.embed_images = _keep_as_is
+    try:
         yield
+    finally:
+        dataset_writer.embed_images = embed_images
+
+
+def _keep_as_is(ep_dataset):
+    return ep_dataset
 
 
 def _add_episode(dataset: LeRobotDataset, episode: Episode) -> None:

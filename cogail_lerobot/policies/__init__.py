@@ -1,4 +1,4 @@
-"""The project's LeRobot policy types: ``cogail``, ``cogail_alpha1`` and the baselines ``ma_gail``, ``cogail_bc``.
+"""The project's LeRobot policy types: ``cogail``, ``cogail_alpha1``, baselines ``ma_gail`` and ``cogail_bc``.
 
 Importing this package registers their configs with LeRobot (the modeling and processor modules load
 when a policy is asked for) and makes LeRobot's batch converter keep the dataset's label columns.

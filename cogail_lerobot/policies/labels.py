@@ -1,12 +1,13 @@
 """Carry the dataset's label columns through LeRobot's processor pipelines as complementary data.
 
-Every policy pipeline starts with LeRobot's ``batch_to_transition``, which keeps ``observation.*``, ``action``,
-``next.*``, ``*_is_pad`` and a fixed tuple of index keys, and silently drops any other column. A custom
-converter passed to one pipeline does not help: converters are not serialised, and LeRobot rebuilds every
-pipeline loaded from a checkpoint (``make_pre_post_processors(..., pretrained_path=...)``, lerobot-train's
-``--resume``) with its default converter. So the label keys join that converter's tuple once, when the
-package is imported; fresh and reloaded pipelines then both hand the labels to ``policy.forward``, and no
-network reads them: only the losses that need them (alpha-1's classifier) do.
+Every policy pipeline starts with LeRobot's ``batch_to_transition``, which keeps ``observation.*``,
+``action``, ``next.*``, ``*_is_pad`` and a fixed tuple of index keys, and silently drops any other
+column. A custom converter passed to one pipeline does not help: converters are not serialised, and
+LeRobot rebuilds every pipeline loaded from a checkpoint (``make_pre_post_processors(...,
+pretrained_path=...)``, lerobot-train's ``--resume``) with its default converter. So the label keys join
+that converter's tuple once, when the package is imported; fresh and reloaded pipelines then both hand
+the labels to ``policy.forward``, and no network reads them: only the losses that need them (alpha-1's
+classifier) do.
 """
 
 from __future__ import annotations

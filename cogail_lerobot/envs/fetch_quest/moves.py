@@ -151,16 +151,17 @@ class MoveTable:
 
     def lookup(self, doors: np.ndarray, positions: np.ndarray, deltas: np.ndarray) -> np.ndarray:
         """Corrected deltas for agents at ``positions`` (agent, col/row, N) asking for ``deltas`` of the
-        same shape, all in tenths, against door states ``doors`` (N,); returns (agent, col/row, N)."""
+        same shape, all in tenths (deltas may be integral floats), against door states ``doors`` (N,);
+        returns (agent, col/row, N)."""
         s = self.strides
-        flat = positions[:, 0] * s[1]
+        flat = (deltas[:, 0] * s[3] + deltas[:, 1]).astype(np.intp)  # s[4] == 1
+        flat += positions[:, 0] * s[1]
         flat += positions[:, 1] * s[2]
-        flat += deltas[:, 0] * s[3]
-        flat += deltas[:, 1] * s[4]
         flat += doors * s[0] + self._offset
         # Each (dcol, drow) int8 pair is fetched as one int16 with ``take`` (far faster than fancy
         # indexing), then split back into its two int8 halves.
-        return self._packed.take(flat).view(np.int8).reshape(*flat.shape, 2).transpose(0, 2, 1)
+        pairs = self._packed.take(flat).view(np.int8).reshape(*flat.shape, 2)
+        return np.ascontiguousarray(pairs.transpose(0, 2, 1), dtype=np.intp)
 
 
 def _cache_path(level: Level) -> Path:

@@ -69,6 +69,7 @@ class FetchQuestSim:
         self.steps = np.empty(n, dtype=np.int64)
         self._start = np.array([*level.human_start, *level.robot_start], dtype=np.intp)
         self._diamond_home = level.diamonds.astype(np.intp)
+        self._diamond_ids = np.arange(len(level.diamonds))[:, None]
         self.reset()
 
     def reset(self, mask: np.ndarray | None = None) -> np.ndarray:
@@ -84,9 +85,7 @@ class FetchQuestSim:
     def states(self) -> np.ndarray:
         """(N, 10) float32 states in the original order: agents, D1, D0 (each /10), door1, door0."""
         out = np.empty((self.num_envs, STATE_DIM), dtype=np.float32)
-        cells = self._pos / 10.0
-        cells /= 10.0  # the original's float(col) / 10.0, with col = tenths / 10 as a float64
-        out[:, :8] = cells.T
+        out[:, :8] = _STATE_OF_TENTHS.take(self._pos + _TENTHS_OFFSET).T
         out[:, 8] = self.door_open[1]
         out[:, 9] = self.door_open[0]
         return out
@@ -102,20 +101,21 @@ class FetchQuestSim:
         scaled = np.array(actions.T, dtype=np.float32, order="C")  # a copy: never edit the caller's array
         np.clip(scaled, -ACTION_LIMIT, ACTION_LIMIT, out=scaled)
         scaled *= np.float32(10)
-        tenths = np.rint(scaled, out=scaled).astype(np.intp).reshape(2, 2, -1)
+        tenths = np.rint(scaled, out=scaled).reshape(2, 2, -1)
         # Agents never block each other and both move against the previous step's doors, so the two
         # corrections are independent lookups done together; human-then-robot order only matters for
         # a diamond both hold, whose two moves add up either way.
         moved = self.table.lookup(door_code(self.door_open), self.agents, tenths)
         self.agents += moved
         # A held diamond moves with its holder (by both agents' moves if both hold it).
-        for diamond in range(2):
-            carried = moved * (self.held == diamond)[:, None]
-            self.diamonds[diamond] += carried[0] + carried[1]
+        carried = self.held[:, None] == self._diamond_ids  # (agent, diamond, N)
+        self.diamonds += carried[0][:, None] * moved[0] + carried[1][:, None] * moved[1]
         self._update_contacts()
         success = self._success()
         self.steps += 1
-        truncated = ~success & (self.steps >= self.max_steps)
+        truncated = self.steps >= self.max_steps
+        if success.any():
+            truncated &= ~success
         final_states = self.states()
         done = success | truncated
         states = self.reset(done) if done.any() else final_states
@@ -127,21 +127,31 @@ class FetchQuestSim:
         )
         self._agent_zones = zones
         pressed = zones[0] | zones[1]
-        self.door_open[0] = pressed & _ON_BUTTON0
-        self.door_open[1] = pressed & _ON_BUTTON1
-        # Within 0.15 of a diamond on both axes; the first diamond in the level's order wins.
-        # |gap| <= r as one unsigned comparison: gap + r wraps to a huge number when gap < -r.
-        close = (self.agents[:, None] - self.diamonds[None] + _PICK_TENTHS).view(np.uintp) <= 2 * _PICK_TENTHS
+        np.bitwise_and(pressed, _ON_BUTTON0, out=self.door_open[0], casting="unsafe")
+        np.greater(pressed & _ON_BUTTON1, 0, out=self.door_open[1])
+        # Within 0.15 of a diamond on both axes (|gap| <= r as one unsigned comparison: gap + r wraps
+        # to a huge number when gap < -r); the first diamond in the level's order (D0) wins.
+        gap = self.agents[:, None] - self._pos[4:8].reshape(1, 2, 2, -1)  # (agent, D1/D0, col/row, N)
+        gap += _PICK_TENTHS
+        close = gap.view(np.uintp) <= 2 * _PICK_TENTHS
         near = close[:, :, 0] & close[:, :, 1]
-        self.held[:] = np.where(near[:, 0], 0, np.where(near[:, 1], 1, -1))
+        self.held[:] = np.where(near[:, 1], 0, np.where(near[:, 0], 1, -1))
 
     def _success(self) -> np.ndarray:
         on_flags = (self._agent_zones[0] & self._agent_zones[1] & _ON_FLAG).astype(bool)
+        if not on_flags.any():  # by far the common case: skip the rest of the test
+            return on_flags
         apart = (np.abs(self.agents[0] - self.agents[1]) > _SEPARATION_TENTHS).all(axis=0)
         return on_flags & apart & (self.held >= 0).all(axis=0)
 
 
 _ON_BUTTON0, _ON_BUTTON1, _ON_FLAG = 1, 2, 4
+
+# State entry of every position in tenths, computed once as the original does — float(col) / 10.0 with
+# col = tenths / 10 as a float64, then float32 — so a state costs one lookup. Agents stay inside the
+# level; a diamond only leaves it by a few cells when both agents hold it, far inside this range.
+_TENTHS_OFFSET = 2**15
+_STATE_OF_TENTHS = (np.arange(-_TENTHS_OFFSET, _TENTHS_OFFSET) / 10.0 / 10.0).astype(np.float32)
 
 
 def _zone_table(level: Level, lo: int, hi: int) -> np.ndarray:

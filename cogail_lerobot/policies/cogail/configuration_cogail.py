@@ -100,7 +100,7 @@ class CogailConfig(PreTrainedConfig):
 
     @property
     def uses_gail(self) -> bool:
-        """Whether the full objective needs the adversarial trainer (`cogail train`), not only lerobot-train."""
+        """Whether the full objective needs the adversarial trainer (`cogail train`) beyond lerobot-train."""
         return True
 
     @property
@@ -119,7 +119,9 @@ class CogailConfig(PreTrainedConfig):
         return self.action_dim // 2
 
     def get_optimizer_preset(self) -> AdamConfig:
-        return AdamConfig(lr=self.optimizer_lr, eps=self.optimizer_eps, grad_clip_norm=self.optimizer_grad_clip_norm)
+        return AdamConfig(
+            lr=self.optimizer_lr, eps=self.optimizer_eps, grad_clip_norm=self.optimizer_grad_clip_norm
+        )
 
     def get_scheduler_preset(self) -> None:
         return None

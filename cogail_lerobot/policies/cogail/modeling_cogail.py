@@ -11,14 +11,14 @@ from __future__ import annotations
 import logging
 import math
 from collections import deque
+from collections.abc import Iterator
 
 import torch
 import torch.nn.functional as F  # noqa: N812
-from torch import Tensor, nn
-from torch.distributions import Normal
-
 from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION, OBS_STATE
+from torch import Tensor, nn
+from torch.distributions import Normal
 
 from cogail_lerobot.data.schema import STRATEGY_LABEL
 from cogail_lerobot.policies.cogail.configuration_cogail import OBS_HUMAN_ACTION, CogailConfig
@@ -53,7 +53,7 @@ class CogailPolicy(PreTrainedPolicy):
     def _build_model(self) -> CogailModel:
         return CogailModel(self.config)
 
-    def get_optim_params(self) -> dict:
+    def get_optim_params(self) -> Iterator[nn.Parameter]:
         return self.parameters()
 
     def reset(self) -> None:
@@ -139,8 +139,8 @@ class CogailPolicy(PreTrainedPolicy):
         human = _checked(batch, OBS_HUMAN_ACTION)
         if tuple(human.shape) != (obs.shape[0], a_h):
             raise ValueError(
-                f"batch['{OBS_HUMAN_ACTION}'] has shape {tuple(human.shape)}; expected ({obs.shape[0]}, {a_h}) "
-                f"(the human half of the policy's {self.config.action_dim}-D joint action)."
+                f"batch['{OBS_HUMAN_ACTION}'] has shape {tuple(human.shape)}; expected ({obs.shape[0]}, "
+                f"{a_h}), the human half of the policy's {self.config.action_dim}-D joint action."
             )
         return self.model.psi(obs, human.to(obs.dtype))
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 from typing import Any
 
 import torch
-
 from lerobot.processor import PolicyAction, PolicyProcessorPipeline
 
 from cogail_lerobot.policies.cogail.processor_cogail import make_cogail_pre_post_processors

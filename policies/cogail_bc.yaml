@@ -1,0 +1,15 @@
+# Behaviour-cloning baseline: Co-GAIL's network fitted to the demonstrations by MSE alone (z ~ U(-1, 1)),
+# no adversarial training.
+type: cogail_bc
+history: 10
+latent_dim: 2
+actor_hidden: [64, 64]
+critic_hidden: [64, 64]
+psi_hidden: 64
+log_std_init: 0.0
+bc_weight: 1.0
+lambda_z: 0.0
+lambda_a: 0.0
+optimizer_lr: 0.0003
+optimizer_eps: 1.0e-5
+optimizer_grad_clip_norm: 0.5

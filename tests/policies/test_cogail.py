@@ -1,0 +1,303 @@
+"""The Co-GAIL policy type: networks, history handling, z modes, offline losses and input checks."""
+
+from __future__ import annotations
+
+import logging
+import math
+
+import pytest
+import torch
+import torch.nn.functional as F  # noqa: N812
+from lerobot.configs import FeatureType, NormalizationMode, PolicyFeature
+from lerobot.datasets.factory import resolve_delta_timestamps
+from lerobot.policies.factory import make_pre_post_processors
+from lerobot.utils.constants import ACTION, OBS_STATE
+from torch import nn
+
+from cogail_lerobot.data.schema import ROLE_LABEL, STRATEGY_LABEL
+from cogail_lerobot.data.writer import open_dataset
+from cogail_lerobot.policies import OBS_HUMAN_ACTION, CogailConfig
+from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
+
+PAD = OBS_STATE + "_is_pad"
+
+
+def make_config(cls=CogailConfig, state_dim: int = 10, action_dim: int = 4, **fields) -> CogailConfig:
+    config = cls(device="cpu", **fields)
+    config.input_features = {OBS_STATE: PolicyFeature(type=FeatureType.STATE, shape=(state_dim,))}
+    config.output_features = {ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(action_dim,))}
+    return config
+
+
+def window_batch(batch_size: int = 8, history: int = 10, seed: int = 0) -> dict[str, torch.Tensor]:
+    """A dataset-like batch: (B, K, S) windows, the first sample padded over its 4 oldest frames."""
+    gen = torch.Generator().manual_seed(seed)
+    pad = torch.zeros(batch_size, history, dtype=torch.bool)
+    pad[0, :4] = True
+    return {
+        OBS_STATE: torch.rand(batch_size, history, 10, generator=gen),
+        PAD: pad,
+        ACTION: torch.rand(batch_size, 4, generator=gen) * 1.8 - 0.9,
+        STRATEGY_LABEL: torch.randint(0, 4, (batch_size,), generator=gen),
+        ROLE_LABEL: torch.randint(0, 2, (batch_size,), generator=gen),
+    }
+
+
+@pytest.fixture
+def policy() -> CogailPolicy:
+    torch.manual_seed(0)
+    return CogailPolicy(make_config(z_seed=7))
+
+
+def test_config_defaults_are_the_original_2d_task():
+    config = CogailConfig(device="cpu")
+    assert config.observation_delta_indices == list(range(-9, 1))
+    assert config.action_delta_indices is None
+    assert (config.history, config.latent_dim, config.lambda_a, config.lambda_z) == (10, 2, 0.1, 0.1)
+    assert config.normalization_mapping == {
+        "STATE": NormalizationMode.IDENTITY,
+        "ACTION": NormalizationMode.IDENTITY,
+    }
+    optimizer = config.get_optimizer_preset()
+    assert (optimizer.type, optimizer.lr, optimizer.eps) == ("adam", 3e-4, 1e-5)
+
+
+@pytest.mark.parametrize(
+    ("fields", "message"),
+    [
+        ({"history": 0}, "history"),
+        ({"z_mode": "posterior"}, "z_mode"),
+        ({"actor_hidden": ()}, "actor_hidden"),
+    ],
+)
+def test_config_rejects_bad_values(fields, message):
+    with pytest.raises(ValueError, match=message):
+        CogailConfig(device="cpu", **fields)
+
+
+def test_policy_rejects_an_odd_joint_action():
+    with pytest.raises(ValueError, match="even size"):
+        CogailPolicy(make_config(action_dim=5))
+
+
+def test_networks_have_the_contract_shapes(policy):
+    obs, z = torch.rand(5, 100), torch.rand(5, 2) * 2 - 1
+    assert policy.model.actor(obs, z).shape == (5, 4)
+    assert policy.model.critic(obs, z).shape == (5, 1)
+    assert torch.equal(policy.model.log_std.detach(), torch.zeros(4))
+    codes = policy.model.psi(obs * 100, torch.rand(5, 2) * 100)
+    assert codes.shape == (5, 2) and codes.abs().max() <= 1
+    psi_layers = [type(m) for m in policy.model.psi.net]
+    assert psi_layers == [nn.Linear, nn.ReLU, nn.Linear, nn.ReLU, nn.Linear, nn.Tanh]
+    assert policy.model.psi.net[0].in_features == 100 + 2
+    assert [type(m) for m in policy.model.actor.net] == [nn.Linear, nn.Tanh, nn.Linear, nn.Tanh, nn.Linear]
+    assert policy.model.actor.net[0].in_features == 100 + 2
+
+
+def test_hidden_layers_start_orthogonal(policy):
+    weight = policy.model.actor.net[2].weight.detach()
+    torch.testing.assert_close(weight @ weight.T, 2 * torch.eye(64), atol=1e-4, rtol=0)
+    assert not policy.model.actor.net[0].bias.any()
+
+
+def test_distribution_is_the_gaussian_around_the_actor_mean(policy):
+    obs, z = torch.rand(3, 100), torch.zeros(3, 2)
+    with torch.no_grad():
+        policy.model.log_std.fill_(-1.0)
+    dist = policy.distribution(obs, z)
+    torch.testing.assert_close(dist.mean, policy.model.actor(obs, z))
+    torch.testing.assert_close(dist.stddev, torch.full((3, 4), torch.e**-1))
+    # One standard deviation off in every dim: -1/2 - log(sigma) - log(2 pi)/2 each, with log(sigma) = -1.
+    log_prob = dist.log_prob(dist.mean + dist.stddev).sum(-1)
+    torch.testing.assert_close(log_prob, torch.full((3,), 4 * (0.5 - 0.5 * math.log(2 * math.pi))))
+
+
+def test_history_zeroes_padded_frames_and_flattens_oldest_first(policy):
+    batch = window_batch()
+    obs = policy.history_from_batch(batch)
+    assert obs.shape == (8, 100)
+    assert not obs[0, :40].any()
+    torch.testing.assert_close(obs[0, 40:], batch[OBS_STATE][0, 4:].reshape(-1))
+    torch.testing.assert_close(obs[1:], batch[OBS_STATE][1:].reshape(7, -1))
+
+
+def test_online_history_matches_the_dataset_windows(make_tiny_dataset):
+    root = make_tiny_dataset(num_train=2, num_heldout=0, steps=12)
+    config = make_config(z_seed=3)
+    dataset = open_dataset(root, delta_timestamps=resolve_delta_timestamps(config, open_dataset(root).meta))
+    policy = CogailPolicy(config)
+    # Episode 1 starts after episode 0: its first windows must pad rather than reach into episode 0.
+    start = int(dataset.meta.episodes["dataset_from_index"][1])
+    end = int(dataset.meta.episodes["dataset_to_index"][1])
+    frames = [dataset[i] for i in range(start, end)]
+    assert end - start > config.history
+    single = [{OBS_STATE: f[OBS_STATE][-1:]} for f in frames]
+    windows = [{OBS_STATE: f[OBS_STATE][None], PAD: f[PAD][None]} for f in frames]
+
+    def histories(inputs):
+        policy.reset()
+        return [policy.history_from_batch(batch) for batch in inputs]
+
+    def actions(inputs):
+        policy.reset()
+        policy.set_z_seed(3)
+        return torch.cat([policy.select_action(batch) for batch in inputs])
+
+    online = histories(single)
+    for t, (a, b) in enumerate(zip(online, histories(windows), strict=True)):
+        assert torch.equal(a, b), f"frame {t} of the episode"
+    assert not online[0][0, :90].any() and online[0][0, 90:].any()
+    assert torch.equal(actions(single), actions(windows))
+
+
+def test_prior_z_is_drawn_once_per_episode_from_the_seeded_generator(policy):
+    frames = torch.rand(6, 3, 10)
+    expected_z = torch.rand(3, 2, generator=torch.Generator().manual_seed(7)) * 2 - 1
+    actions = [policy.select_action({OBS_STATE: frame}) for frame in frames]
+    policy.reset()
+    check = [policy.history_from_batch({OBS_STATE: frame}) for frame in frames]
+    for action, obs in zip(actions, check, strict=True):
+        torch.testing.assert_close(action, policy.model.actor(obs, expected_z))
+    assert actions[0].shape == (3, 4)
+
+    policy.reset()
+    after_reset = policy.select_action({OBS_STATE: frames[0]})
+    assert not torch.allclose(after_reset, actions[0])
+
+
+def test_prior_mode_is_reproducible_from_the_seed():
+    torch.manual_seed(0)
+    first = CogailPolicy(make_config(z_seed=11))
+    second = CogailPolicy(make_config(z_seed=11))
+    second.load_state_dict(first.state_dict())
+    other = CogailPolicy(make_config(z_seed=12))
+    other.load_state_dict(first.state_dict())
+    frame = {OBS_STATE: torch.rand(4, 10)}
+    assert torch.equal(first.select_action(frame), second.select_action(frame))
+    assert not torch.equal(first.select_action(frame), other.select_action(frame))
+
+
+def test_infer_mode_returns_the_robot_half_for_psis_code(policy):
+    policy.config.z_mode = "infer"
+    state, human = torch.rand(3, 10), torch.rand(3, 2) - 0.5
+    robot = policy.select_action({OBS_STATE: state, OBS_HUMAN_ACTION: human})
+    policy.reset()
+    obs = policy.history_from_batch({OBS_STATE: state})
+    expected = policy.model.actor(obs, policy.model.psi(obs, human))[:, 2:]
+    assert robot.shape == (3, 2)
+    torch.testing.assert_close(robot, expected)
+
+
+def test_infer_mode_without_the_human_action_names_the_key(policy):
+    policy.config.z_mode = "infer"
+    with pytest.raises(ValueError, match=r"observation\.human_action.*\(B, 2\)"):
+        policy.select_action({OBS_STATE: torch.rand(2, 10)})
+
+
+def test_offline_losses_are_bc_plus_weighted_la(policy):
+    batch = window_batch()
+    obs, actions = policy.history_from_batch(batch), batch[ACTION]
+    loss, info = policy.offline_losses(obs, actions, generator=torch.Generator().manual_seed(5))
+
+    z = torch.rand(8, 2, generator=torch.Generator().manual_seed(5)) * 2 - 1
+    bc = F.mse_loss(policy.model.actor(obs, z), actions)
+    human = actions[:, :2]
+    la = (human - policy.model.actor(obs, policy.model.psi(obs, human))[:, :2]).norm(dim=1).mean()
+    torch.testing.assert_close(loss, bc + 0.1 * la)
+    assert info["bc_loss"] == pytest.approx(bc.item()) and info["la_loss"] == pytest.approx(la.item())
+    assert info["loss"] == pytest.approx(loss.item())
+
+
+def test_la_is_what_trains_psi(policy):
+    batch = window_batch()
+    obs = policy.history_from_batch(batch)
+    policy.offline_losses(obs, batch[ACTION])[0].backward()
+    assert policy.model.psi.net[0].weight.grad.abs().sum() > 0
+
+    policy.zero_grad(set_to_none=True)
+    policy.config.lambda_a = 0.0
+    loss, info = policy.offline_losses(obs, batch[ACTION])
+    loss.backward()
+    assert policy.model.psi.net[0].weight.grad is None
+    assert "la_loss" not in info
+
+
+def test_labels_change_neither_actions_nor_the_cogail_loss(policy):
+    batch = window_batch()
+    permuted = dict(
+        batch, **{STRATEGY_LABEL: batch[STRATEGY_LABEL].flip(0) + 1, ROLE_LABEL: 1 - batch[ROLE_LABEL]}
+    )
+    torch.manual_seed(1)
+    loss, _ = policy.forward(batch)
+    torch.manual_seed(1)
+    loss_permuted, _ = policy.forward(permuted)
+    assert torch.equal(loss, loss_permuted)
+    for mode in ("prior", "infer"):
+        policy.config.z_mode = mode
+        actions = []
+        for inputs in (batch, permuted):
+            policy.reset()
+            policy.set_z_seed(7)
+            actions.append(policy.select_action({**inputs, OBS_HUMAN_ACTION: inputs[ACTION][:, :2]}))
+        assert torch.equal(*actions), mode
+
+
+def test_forward_logs_once_that_it_trains_the_offline_part(policy, caplog):
+    with caplog.at_level(logging.WARNING):
+        policy.forward(window_batch())
+        policy.forward(window_batch(seed=1))
+    messages = [r.getMessage() for r in caplog.records if "offline part" in r.getMessage()]
+    assert len(messages) == 1 and "cogail train" in messages[0] and "la_loss" in messages[0]
+
+
+def test_wrong_state_size_names_both_shapes(policy):
+    batch = window_batch()
+    batch[OBS_STATE] = torch.rand(8, 10, 12)
+    with pytest.raises(ValueError, match=r"\(8, 10, 12\).*\(B, 10, 10\)"):
+        policy.forward(batch)
+    with pytest.raises(ValueError, match=r"\(2, 12\).*\(B, 10\)"):
+        policy.select_action({OBS_STATE: torch.rand(2, 12)})
+
+
+def test_wrong_action_size_names_both_shapes(policy):
+    batch = window_batch()
+    batch[ACTION] = torch.rand(8, 6)
+    with pytest.raises(ValueError, match=r"\(8, 6\).*\(8, 4\)"):
+        policy.forward(batch)
+
+
+def test_forward_rejects_single_frames(policy):
+    with pytest.raises(ValueError, match="observation_delta_indices"):
+        policy.forward({OBS_STATE: torch.rand(8, 10), ACTION: torch.rand(8, 4)})
+
+
+def test_nan_in_a_batch_says_where(policy):
+    batch = window_batch()
+    batch[OBS_STATE][3, 9, 2] = float("nan")
+    with pytest.raises(ValueError, match=r"observation\.state.*index \(3, 9, 2\)"):
+        policy.forward(batch)
+    batch = window_batch()
+    batch[ACTION][5, 1] = float("inf")
+    with pytest.raises(ValueError, match=r"batch\['action'\].*index \(5, 1\)"):
+        policy.forward(batch)
+
+
+def test_changing_the_batch_size_mid_episode_asks_for_reset(policy):
+    policy.select_action({OBS_STATE: torch.rand(3, 10)})
+    with pytest.raises(ValueError, match="reset"):
+        policy.select_action({OBS_STATE: torch.rand(2, 10)})
+    policy.reset()
+    assert policy.select_action({OBS_STATE: torch.rand(2, 10)}).shape == (2, 4)
+
+
+def test_processors_keep_labels_batch_single_frames_and_return_actions_on_cpu(policy):
+    preprocessor, postprocessor = make_pre_post_processors(policy.config)
+    batch = window_batch()
+    processed = preprocessor(batch)
+    assert torch.equal(processed[STRATEGY_LABEL], batch[STRATEGY_LABEL])
+    assert torch.equal(processed[ROLE_LABEL], batch[ROLE_LABEL])
+    assert torch.equal(processed[OBS_STATE], batch[OBS_STATE])  # identity normalisation
+    single = preprocessor({OBS_STATE: torch.rand(10)})
+    assert single[OBS_STATE].shape == (1, 10)
+    action = postprocessor(policy.select_action(single))
+    assert action.shape == (1, 4) and action.device.type == "cpu"
