@@ -14,6 +14,7 @@ COMMANDS = {
     "train": ("cogail_lerobot.gail.commands", "train a policy from a preset (Co-GAIL, alpha-1, baselines)"),
     "eval": ("cogail_lerobot.evaluation.commands", "evaluate a checkpoint (replay, ...)"),
     "demo": ("cogail_lerobot.demo", "run the main job end to end on the built-in default"),
+    "viz": ("cogail_lerobot.viz.commands", "rerun recordings: dataset episodes, rollouts, strategy space"),
 }
 
 

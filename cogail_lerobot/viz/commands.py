@@ -1,0 +1,280 @@
+"""``cogail viz``: play dataset episodes, policy rollouts and the strategy space back in rerun.
+
+    cogail viz dataset --dataset.root=DIR [--episode N ... | --split NAME]
+    cogail viz rollout --policy.path=CKPT [--partner self|replay|scripted] [--episodes N] [--dataset.root=DIR]
+    cogail viz latent  --policy.path=CKPT --dataset.root=DIR [--split heldout]
+
+Each writes an .rrd file by default (``--save FILE.rrd``, or a default name in ``--output-dir``, the
+current folder unless given), headless, with its layout inside; open it with ``rerun FILE.rrd``.
+``--spawn`` streams to a native viewer instead, ``--serve`` to rerun's web viewer (for a remote machine).
+Bad input prints one line to stderr and exits with code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from cogail_lerobot.viz.dataset import EpisodeFrames
+    from cogail_lerobot.viz.recording import Output
+
+EXIT_BAD_INPUT = 2
+ROLLOUT_ENVS = ("fetch_quest",)
+"""Environments rollouts can run in; the robosuite handover joins once its scene and simulator exist."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="cogail viz",
+        description="Record dataset episodes, policy rollouts and the strategy space for rerun.",
+    )
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    dataset = commands.add_parser(
+        "dataset",
+        help="dataset episodes: the scene, actions, labels and metadata",
+        description="Record dataset episodes: the task's scene with both agents and their trails, a plot "
+        "per action column and of the strategy and role labels, and the episode's metadata.",
+    )
+    _add_dataset(dataset, required=True)
+    chosen = dataset.add_mutually_exclusive_group()
+    chosen.add_argument(
+        "--episode", dest="episodes", type=int, nargs="+", metavar="N", help="episode indices (default: 0)"
+    )
+    chosen.add_argument("--split", help="record every episode of this split instead (e.g. heldout)")
+    _add_output(dataset)
+
+    rollout = commands.add_parser(
+        "rollout",
+        help="live policy rollouts in the simulator: the scene, z, ψ's estimate, reward, success",
+        description="Run a checkpoint in the batched simulator and record its episodes. Partners: self "
+        "(the policy plays both agents, z drawn from the prior), replay (the human replays held-out demos "
+        "and ψ infers z every step, as in the replay evaluation), scripted (the scripted demonstrator as "
+        "the human; not available yet).",
+    )
+    _add_policy(rollout)
+    rollout.add_argument(
+        "--env", default=ROLLOUT_ENVS[0], choices=ROLLOUT_ENVS, help="environment (default: %(default)s)"
+    )
+    rollout.add_argument(
+        "--partner",
+        default="self",
+        choices=("self", "replay", "scripted"),
+        help="who plays the human (default: self)",
+    )
+    rollout.add_argument("--episodes", type=int, default=4, help="number of episodes (default: 4)")
+    rollout.add_argument("--seed", type=int, default=0, help="seed of the self-play codes z (default: 0)")
+    _add_dataset(rollout, required=False)
+    rollout.add_argument(
+        "--split", default="heldout", help="split the replayed demos come from (default: heldout)"
+    )
+    rollout.add_argument(
+        "--discriminator",
+        type=Path,
+        help="discriminator weights whose logit is logged as the reward (default: the GAIL checkpoint's own, "
+        "CKPT/../training_state/discriminator.safetensors, when present)",
+    )
+    _add_output(rollout)
+
+    latent = commands.add_parser(
+        "latent",
+        help="ψ's codes of held-out demos, coloured by strategy label (the strategy space)",
+        description="Infer ψ's strategy code at every frame of a split's episodes (from the dataset's "
+        "history and the human's action) and plot the codes as 2D points coloured by strategy label.",
+    )
+    _add_policy(latent)
+    _add_dataset(latent, required=True)
+    latent.add_argument(
+        "--split", default="heldout", help="split whose episodes are encoded (default: heldout)"
+    )
+    _add_output(latent)
+    return parser
+
+
+def _add_dataset(parser: argparse.ArgumentParser, required: bool) -> None:
+    names = parser.add_mutually_exclusive_group(required=required)
+    names.add_argument("--dataset.root", dest="dataset_root", type=Path, help="dataset folder")
+    names.add_argument(
+        "--dataset.repo_id",
+        dest="dataset_repo_id",
+        help="dataset repo id, found at $HF_LEROBOT_HOME/<repo id>",
+    )
+
+
+def _add_policy(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--policy.path",
+        dest="policy_path",
+        required=True,
+        type=Path,
+        help="checkpoint dir (a pretrained_model folder, e.g. OUT/checkpoints/last/pretrained_model)",
+    )
+    parser.add_argument("--policy.device", dest="device", default="cpu", help="torch device (default: cpu)")
+
+
+def _add_output(parser: argparse.ArgumentParser) -> None:
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--save", type=Path, metavar="FILE.rrd", help="write the recording to this file")
+    where.add_argument(
+        "--spawn", action="store_true", help="stream to a native rerun viewer instead of a file"
+    )
+    where.add_argument(
+        "--serve", action="store_true", help="serve rerun's web viewer instead of writing a file"
+    )
+    parser.add_argument(
+        "--output-dir",
+        type=Path,
+        default=Path("."),
+        help="folder of the default file name (default: current)",
+    )
+    parser.add_argument("--web-port", type=int, help="web viewer port with --serve (default: 9090)")
+    parser.add_argument("--grpc-port", type=int, help="gRPC port with --serve (default: 9876)")
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
+    except SystemExit as exit_:  # --help, or a usage error argparse has already reported
+        return int(exit_.code or 0)
+    try:
+        message = _run(args)
+    except (ValueError, OSError, KeyError) as error:
+        print(f"cogail viz {args.command}: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(message)
+    return 0
+
+
+def _run(args: argparse.Namespace) -> str:
+    root = _dataset_root(args)
+    if args.command == "dataset":
+        from cogail_lerobot.viz.dataset import record_dataset
+
+        output, path = _output(args, _dataset_file_name(root, args))
+        indices = record_dataset(root, output, episodes=args.episodes, split=args.split)
+        return _done(f"{len(indices)} dataset episode(s)", path)
+    policy = _load_policy(args)
+    if args.command == "rollout":
+        return _rollout(args, policy, root)
+    return _latent(args, policy, root)
+
+
+def _rollout(args: argparse.Namespace, policy, root: Path | None) -> str:
+    from cogail_lerobot.envs.fetch_quest.gym_env import FPS
+    from cogail_lerobot.viz.rollout import (
+        check_policy,
+        find_discriminator,
+        load_discriminator,
+        record_rollouts,
+        run_rollouts,
+    )
+
+    policy = check_policy(policy, str(args.policy_path))
+    config = policy.config
+    demos, demo_indices, fps = None, None, FPS
+    if args.partner == "replay":
+        if root is None:
+            raise ValueError("--partner replay replays a dataset's demos: pass --dataset.root=DIR.")
+        dataset, frames = _split_episodes(root, args.split)
+        frames = frames[: args.episodes]
+        demos, demo_indices, fps = [f.actions for f in frames], [f.index for f in frames], dataset.meta.fps
+    disc_path = args.discriminator or find_discriminator(args.policy_path)
+    disc = None
+    if disc_path is not None:
+        disc = load_discriminator(disc_path, config.history * config.state_dim, config.action_dim)
+        disc.to(policy.model.log_std.device)
+    episodes = run_rollouts(
+        policy, args.partner, args.episodes, demos, demo_indices, seed=args.seed, discriminator=disc
+    )
+    output, path = _output(args, f"rollout_{config.type}_{args.partner}.rrd")
+    describe = {
+        "policy": args.policy_path,
+        "policy type": config.type,
+        "partner": args.partner,
+        "discriminator": disc_path or "none found: reward not logged (pass --discriminator PATH)",
+    }
+    app_id = f"cogail_viz/rollout/{config.type}/{args.partner}"
+    record_rollouts(episodes, output, app_id, describe, fps)
+    wins = sum(e.success for e in episodes)
+    return _done(f"{len(episodes)} rollout(s) with partner {args.partner}, {wins} successful", path)
+
+
+def _latent(args: argparse.Namespace, policy, root: Path) -> str:
+    from cogail_lerobot.viz.latent import check_latent, record_latent
+
+    check_latent(policy, str(args.policy_path))
+    _, frames = _split_episodes(root, args.split)
+    output, path = _output(args, f"latent_{policy.config.type}_{root.name}_{args.split}.rrd")
+    describe = {
+        "policy": args.policy_path,
+        "policy type": policy.config.type,
+        "dataset": root,
+        "split": args.split,
+    }
+    app_id = f"cogail_viz/latent/{policy.config.type}/{root.name}/{args.split}"
+    record_latent(policy, frames, output, app_id, describe)
+    return _done(f"ψ codes of {len(frames)} episode(s) of split {args.split!r}", path)
+
+
+def _split_episodes(root: Path, split: str) -> tuple[LeRobotDataset, list[EpisodeFrames]]:
+    """The dataset at ``root`` and every episode of ``split``, checked for the features the views read."""
+    from cogail_lerobot.data.writer import open_dataset
+    from cogail_lerobot.viz.dataset import check_features, load_episodes, select_episodes
+
+    dataset = open_dataset(root)
+    check_features(dataset, f"Dataset at {root}")
+    indices = select_episodes(root, dataset.meta.total_episodes, None, split)
+    return dataset, load_episodes(dataset, root, indices)
+
+
+def _load_policy(args: argparse.Namespace):
+    from lerobot.configs.policies import PreTrainedConfig
+    from lerobot.policies.factory import get_policy_class
+
+    import cogail_lerobot  # noqa: F401  (registers the policy types)
+
+    if not (args.policy_path / "config.json").is_file():
+        raise FileNotFoundError(
+            f"{args.policy_path} is not a policy checkpoint (no config.json); pass a pretrained_model "
+            "folder, e.g. OUTPUT_DIR/checkpoints/last/pretrained_model."
+        )
+    config = PreTrainedConfig.from_pretrained(args.policy_path)
+    config.device = args.device
+    return get_policy_class(config.type).from_pretrained(args.policy_path, config=config)
+
+
+def _dataset_root(args: argparse.Namespace) -> Path | None:
+    from cogail_lerobot.data.recipes import default_root
+
+    if getattr(args, "dataset_root", None) is not None:
+        return args.dataset_root.expanduser()
+    if getattr(args, "dataset_repo_id", None) is not None:
+        return default_root(args.dataset_repo_id)
+    return None
+
+
+def _dataset_file_name(root: Path, args: argparse.Namespace) -> str:
+    what = (
+        f"split_{args.split}" if args.split else "episode_" + "-".join(map(str, (args.episodes or [0])[:8]))
+    )
+    return f"{root.name}_{what}.rrd"
+
+
+def _output(args: argparse.Namespace, default_name: str) -> tuple[Output, Path | None]:
+    from cogail_lerobot.viz.recording import Output
+
+    if args.spawn or args.serve:
+        return Output(
+            spawn=args.spawn, serve=args.serve, web_port=args.web_port, grpc_port=args.grpc_port
+        ), None
+    path = args.save if args.save is not None else args.output_dir / default_name
+    return Output(save=path), path
+
+
+def _done(what: str, path: Path | None) -> str:
+    return f"recorded {what} -> {path}" if path is not None else f"streamed {what}"

@@ -1,0 +1,128 @@
+"""The strategy space in rerun: ψ's code at every frame of held-out demos, coloured by strategy label.
+
+At each frame ψ reads what it reads during training and replay: the K-frame history ending at that frame
+(zero-padded before the episode start) and the human's recorded action of that frame. All codes are
+drawn at once as a scatter, one entity per episode (hovering a point names its episode and frame), with
+the strategy labels as rerun classes so the legend and colours come from one annotation context. On the
+``frame_index`` timeline a larger marker per episode shows the code of the current frame, so scrubbing
+shows how the code settles as the episode unfolds (the paper's Fig. 2 / Fig. 6 are the scatter).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import rerun as rr
+import torch
+from lerobot.utils.constants import OBS_STATE
+from torch import nn
+
+from cogail_lerobot.policies.cogail.modeling_cogail import OBS_STATE_IS_PAD, CogailPolicy
+from cogail_lerobot.viz.blueprint import latent_blueprint
+from cogail_lerobot.viz.dataset import EpisodeFrames
+from cogail_lerobot.viz.recording import ENTITY_INFO, Output, frame_times, log_info, open_recording
+
+CODES = "codes"
+STRATEGY_COLORS = (
+    (230, 25, 75),
+    (60, 180, 75),
+    (0, 130, 200),
+    (245, 130, 48),
+    (145, 30, 180),
+    (70, 240, 240),
+)
+_POINT_RADIUS, _MARKER_RADIUS = 0.012, 0.04
+
+
+def history_windows(states: np.ndarray, history: int) -> tuple[np.ndarray, np.ndarray]:
+    """(T, K, S) state windows ending at each frame, oldest first, and the (T, K) mask of padded frames."""
+    length, dim = states.shape
+    padded = np.concatenate([np.zeros((history - 1, dim), dtype=states.dtype), states])
+    windows = np.lib.stride_tricks.sliding_window_view(padded, history, axis=0).transpose(0, 2, 1)
+    # Frame j of the window ending at t is frame t - K + 1 + j, before the episode start when negative.
+    pad = np.arange(length)[:, None] + np.arange(history)[None] < history - 1
+    return np.ascontiguousarray(windows), pad
+
+
+def check_latent(policy: nn.Module, where: str) -> CogailPolicy:
+    """The policy, after making sure it has a 2-D strategy code to plot."""
+    if not isinstance(policy, CogailPolicy):
+        raise ValueError(f"{where} is a {type(policy).__name__}, which has no strategy code ψ.")
+    if policy.model.psi is None:
+        raise ValueError(
+            f"{where} ({policy.name}) has no strategy code (latent_dim = 0), so there is no strategy space "
+            "to show; pass a cogail or cogail_alpha1 checkpoint."
+        )
+    if policy.config.latent_dim != 2:
+        raise ValueError(
+            f"{where} has a {policy.config.latent_dim}-D strategy code; the strategy-space view plots 2-D "
+            "codes (the paper's setting, latent_dim = 2)."
+        )
+    return policy
+
+
+@torch.no_grad()
+def psi_codes(policy: CogailPolicy, episodes: Sequence[EpisodeFrames]) -> list[np.ndarray]:
+    """(T_e, d) ψ codes of every frame of each episode, all frames in one batch."""
+    config, model = policy.config, policy.model
+    was_training = policy.training
+    policy.eval()
+    windows, pads = zip(*(history_windows(e.states, config.history) for e in episodes), strict=True)
+    device = model.log_std.device
+    batch = {
+        OBS_STATE: torch.from_numpy(np.concatenate(windows)).to(device),
+        OBS_STATE_IS_PAD: torch.from_numpy(np.concatenate(pads)).to(device),
+    }
+    obs = policy.history_from_batch(batch)
+    human = np.concatenate([e.actions[:, : config.human_action_dim] for e in episodes])
+    codes = model.psi(obs, torch.from_numpy(human).to(device=device, dtype=obs.dtype)).cpu().numpy()
+    policy.train(was_training)
+    return np.split(codes, np.cumsum([len(e) for e in episodes])[:-1])
+
+
+def record_latent(
+    policy: CogailPolicy,
+    episodes: Sequence[EpisodeFrames],
+    output: Output,
+    application_id: str,
+    describe: dict[str, object],
+) -> list[np.ndarray]:
+    """Record ψ's codes of ``episodes`` to ``output``; returns them, per episode."""
+    check_latent(policy, str(describe.get("policy", "the policy")))
+    codes = psi_codes(policy, episodes)
+    strategies = sorted({int(e.strategy[0]) for e in episodes})
+    with open_recording(application_id, latent_blueprint(CODES), output) as rec:
+        rec.log(
+            CODES,
+            rr.AnnotationContext(
+                [(k, f"strategy {k}", STRATEGY_COLORS[k % len(STRATEGY_COLORS)]) for k in strategies]
+            ),
+            static=True,
+        )
+        for episode, code in zip(episodes, codes, strict=True):
+            rec.log(
+                f"{CODES}/episode_{episode.index}",
+                rr.Points2D(code, class_ids=episode.strategy, radii=_POINT_RADIUS),
+                static=True,
+            )
+            marker = f"{CODES}/now/episode_{episode.index}"
+            rec.log(marker, rr.Points2D.from_fields(radii=_MARKER_RADIUS), static=True)
+            rec.send_columns(
+                marker,
+                indexes=frame_times(episode.frame_index, episode.timestamp),
+                columns=rr.Points2D.columns(positions=code, class_ids=episode.strategy),
+            )
+        counts = {k: sum(int(e.strategy[0]) == k for e in episodes) for k in strategies}
+        log_info(
+            rec,
+            ENTITY_INFO,
+            "ψ codes of demonstrations",
+            {
+                **describe,
+                "episodes": len(episodes),
+                "frames": sum(len(e) for e in episodes),
+                **{f"strategy {k} episodes": count for k, count in counts.items()},
+            },
+        )
+    return codes
