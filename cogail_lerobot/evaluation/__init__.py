@@ -1,0 +1,1 @@
+"""Evaluation protocols for trained checkpoints (``cogail eval``): replay of held-out demonstrations."""

@@ -1,0 +1,115 @@
+"""``cogail eval``: evaluate a checkpoint.
+
+``cogail eval replay --policy.path=CKPT --dataset.root=DIR [--output_dir OUT]`` replays every held-out
+demonstration of the dataset against the checkpoint's robot (Co-GAIL's replay protocol, see
+``cogail_lerobot.evaluation.replay``) and writes ``OUT/replay_eval.json`` with the success rate and each
+episode's outcome and length.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import sys
+from pathlib import Path
+
+EXIT_BAD_INPUT = 2
+RESULT_FILE = "replay_eval.json"
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="cogail eval", description="Evaluate a trained checkpoint.")
+    protocols = parser.add_subparsers(dest="protocol", required=True)
+    replay = protocols.add_parser(
+        "replay",
+        help="replay held-out demos: the human half open-loop, the robot from the policy",
+        description=(__doc__ or "").strip(),
+    )
+    replay.add_argument(
+        "--policy.path",
+        dest="policy_path",
+        required=True,
+        type=Path,
+        help="checkpoint dir (a pretrained_model folder, e.g. OUT/checkpoints/last/pretrained_model)",
+    )
+    replay.add_argument(
+        "--dataset.root",
+        dest="dataset_root",
+        type=Path,
+        help="dataset folder (default: $HF_LEROBOT_HOME/<--dataset.repo_id>)",
+    )
+    replay.add_argument(
+        "--dataset.repo_id", dest="dataset_repo_id", help="dataset repo id (default: read from the dataset)"
+    )
+    replay.add_argument(
+        "--split", default="heldout", help="split of the dataset to replay (default: heldout)"
+    )
+    replay.add_argument(
+        "--output_dir",
+        type=Path,
+        help="where to write replay_eval.json (default: outputs/eval/<time>_replay)",
+    )
+    replay.add_argument("--policy.device", dest="device", default="cpu", help="torch device (default: cpu)")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        args = _parser().parse_args(sys.argv[1:] if argv is None else argv)
+    except SystemExit as exit_:  # --help, or a usage error argparse has already reported
+        return int(exit_.code or 0)
+    try:
+        report, path = run_replay(args)
+    except (ValueError, FileNotFoundError, KeyError) as error:
+        print(f"cogail eval {args.protocol}: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(f"replay success {report['success_rate']:.3f} over {report['num_episodes']} episodes -> {path}")
+    return 0
+
+
+def run_replay(args: argparse.Namespace) -> tuple[dict, Path]:
+    """Load the checkpoint and the split, replay, write the JSON report; returns it and its path."""
+    from lerobot.configs.policies import PreTrainedConfig
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from lerobot.policies.factory import get_policy_class
+
+    import cogail_lerobot  # noqa: F401  (registers the policy types)
+    from cogail_lerobot.data.recipes import default_root
+    from cogail_lerobot.data.writer import load_metadata, load_split
+    from cogail_lerobot.evaluation.replay import load_demo_actions, replay_evaluate
+
+    if not (args.policy_path / "config.json").is_file():
+        raise FileNotFoundError(
+            f"{args.policy_path} is not a policy checkpoint (no config.json); pass a pretrained_model "
+            "folder, e.g. OUTPUT_DIR/checkpoints/last/pretrained_model."
+        )
+    if args.dataset_root is None and args.dataset_repo_id is None:
+        raise ValueError("Name the dataset: --dataset.root=DIR or --dataset.repo_id=REPO_ID.")
+    root = args.dataset_root or default_root(args.dataset_repo_id)
+    repo_id = args.dataset_repo_id or load_metadata(root)["repo_id"]
+    split = load_split(root)
+    if args.split not in split:
+        raise ValueError(f"Dataset at {root} has no split {args.split!r}; it has {sorted(split)}.")
+    dataset = LeRobotDataset(repo_id, root=root, video_backend="pyav")
+
+    config = PreTrainedConfig.from_pretrained(args.policy_path)
+    config.device = args.device
+    policy = get_policy_class(config.type).from_pretrained(args.policy_path, config=config)
+    episodes = split[args.split]
+    result = replay_evaluate(policy, load_demo_actions(dataset, episodes))
+
+    report = {
+        "policy": str(args.policy_path),
+        "policy_type": config.type,
+        "dataset": str(root),
+        "split": args.split,
+        **result.to_dict(episodes),
+    }
+    output_dir = args.output_dir or Path("outputs/eval") / f"{dt.datetime.now():%Y-%m-%d/%H-%M-%S}_replay"
+    output_dir.mkdir(parents=True, exist_ok=True)
+    path = output_dir / RESULT_FILE
+    partial = path.with_suffix(".json.partial")
+    partial.write_text(json.dumps(report, indent=2) + "\n")
+    partial.replace(path)
+    return report, path

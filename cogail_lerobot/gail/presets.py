@@ -1,0 +1,133 @@
+"""The short form of ``cogail train``: presets and budgets expanded into LeRobot-style flags.
+
+``cogail train policy=cogail_alpha1 env=fetch_quest budget=small seed=3`` becomes
+``--policy.type=cogail_alpha1 --policy.history=10 ... --env.type=cogail_fetch
+--dataset.repo_id=cogail/fetch_quest --dataset_recipe=fetch_quest ... --seed=3``. Expansions come first
+and the user's own arguments last, so anything given explicitly (``key=value`` or ``--key=value``) wins.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+import cogail_lerobot
+from cogail_lerobot.gail.config import FETCH_QUEST_ENV
+
+POLICY_PRESETS_DIR = Path(cogail_lerobot.__file__).resolve().parents[1] / "policies"
+"""The repository's policy presets: ``policies/<name>.yaml``, flat policy config fields plus ``type``."""
+
+
+@dataclass(frozen=True)
+class EnvPreset:
+    """What ``env=<name>`` selects: LeRobot's env type and the dataset recipe of its demonstrations."""
+
+    env_type: str
+    recipe: str
+
+
+ENVS = {"fetch_quest": EnvPreset(env_type=FETCH_QUEST_ENV, recipe="fetch_quest")}
+
+BUDGETS: dict[str, dict[str, int]] = {
+    # Seconds: for tests and smoke runs. Fewer, smaller PPO / discriminator passes; same algorithm.
+    "tiny": {
+        "num_envs": 20,
+        "steps_per_update": 400,
+        "total_env_steps": 1200,
+        "bc_epochs": 2,
+        "disc_warmup_updates": 1,
+        "disc_warmup_epochs": 5,
+        "ppo_epochs": 4,
+        "num_minibatches": 8,
+        "save_freq": 2,
+        "env_eval_freq": 2,
+    },
+    # A few minutes (`make demo`): the paper's update, 50 times.
+    "small": {"total_env_steps": 300_000, "save_freq": 25, "env_eval_freq": 10},
+    # The original 2D run: 1000 updates of 6000 steps.
+    "paper": {"total_env_steps": 6_000_000, "save_freq": 100, "env_eval_freq": 30},
+}
+
+DEFAULT_FLAGS = ["--policy.push_to_hub=false"]
+"""Defaults that differ from lerobot-train's: nothing is pushed unless asked for (--policy.push_to_hub=true
+with --policy.repo_id)."""
+
+
+def available_policy_presets() -> dict[str, str]:
+    """Preset name -> the head of its leading comment (up to the first colon or full stop)."""
+    presets = {}
+    for path in sorted(POLICY_PRESETS_DIR.glob("*.yaml")):
+        comment = []
+        for line in path.read_text().splitlines():
+            if not line.startswith("#"):
+                break
+            comment.append(line.lstrip("# ").strip())
+        presets[path.stem] = re.split(r": |\. ", " ".join(comment), maxsplit=1)[0]
+    return presets
+
+
+def load_policy_preset(name: str) -> dict:
+    """The fields of ``policies/<name>.yaml`` (a path to a yaml file works too)."""
+    path = Path(name).expanduser()
+    if not path.is_file():
+        path = POLICY_PRESETS_DIR / f"{name}.yaml"
+    if not path.is_file():
+        raise ValueError(
+            f"Unknown policy preset {name!r}; available: {', '.join(available_policy_presets())} "
+            f"(files in {POLICY_PRESETS_DIR}), or give a path to a preset yaml."
+        )
+    fields = yaml.safe_load(path.read_text())
+    if not isinstance(fields, dict) or "type" not in fields:
+        raise ValueError(f"Policy preset {path} must be a yaml mapping with a `type` and policy fields.")
+    return fields
+
+
+def expand_short_form(args: list[str]) -> list[str]:
+    """Long-form flags for ``args``, which may mix ``key=value`` shorthands and ``--key=value`` flags."""
+    from cogail_lerobot.data.recipes import load_recipe
+
+    explicit = [arg if arg.startswith("-") else f"--{arg}" for arg in args]
+    chosen = {name: flag_value(explicit, name) for name in ("policy", "env", "dataset", "budget")}
+    explicit = [arg for arg in explicit if _key(arg) not in chosen]
+    expanded = list(DEFAULT_FLAGS)
+    if chosen["budget"] is not None:
+        if chosen["budget"] not in BUDGETS:
+            raise ValueError(f"Unknown budget {chosen['budget']!r}; choose one of {', '.join(BUDGETS)}.")
+        expanded += [f"--{key}={value}" for key, value in BUDGETS[chosen["budget"]].items()]
+    if chosen["policy"] is not None:
+        fields = load_policy_preset(chosen["policy"])
+        expanded += [f"--policy.{key}={_encode(value)}" for key, value in fields.items()]
+    recipe_name = chosen["dataset"]
+    if chosen["env"] is not None:
+        if chosen["env"] not in ENVS:
+            raise ValueError(f"Unknown env {chosen['env']!r}; available: {', '.join(ENVS)}.")
+        env = ENVS[chosen["env"]]
+        expanded.append(f"--env.type={env.env_type}")
+        recipe_name = recipe_name or env.recipe
+    if recipe_name is not None:
+        recipe = load_recipe(recipe_name)
+        expanded += [f"--dataset.repo_id={recipe.repo_id}", f"--dataset_recipe={recipe_name}"]
+    return expanded + explicit
+
+
+def _key(flag: str) -> str:
+    return flag.lstrip("-").split("=", 1)[0]
+
+
+def flag_value(flags: list[str], key: str) -> str | None:
+    """The value of the last ``--key=value`` among ``flags``."""
+    values = [flag.split("=", 1)[1] for flag in flags if "=" in flag and _key(flag) == key]
+    return values[-1] if values else None
+
+
+def _encode(value) -> str:
+    """A yaml value as draccus reads it on the command line (lists as JSON, booleans lower-case)."""
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, list | dict):
+        return json.dumps(value)
+    return str(value)

@@ -1,0 +1,595 @@
+"""Co-GAIL's adversarial training loop, one phase per function, in the order the original runs them.
+
+    BC warm start (z ~ U(-1, 1))
+    for each update:
+        rollout        N self-play episodes in the batched simulator, z fixed per episode
+        discriminator  BCE + gradient penalty, expert vs. rollout (history, joint action)
+        reward         discriminator logit / running std of the discounted return
+        advantages     GAE; a truncated episode bootstraps from the state it stopped in
+        ppo            clipped surrogate + clipped value loss + L_z (rollouts) + L_a, classifier (expert)
+        evaluate       replay the held-out demos now and then, keep the best checkpoint
+        checkpoint     LeRobot checkpoint dir + everything needed to resume exactly
+
+LeRobot supplies the config, policy factory, processors and checkpoint layout; ``checkpoint.py`` adds
+the trainer's own state to it.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from lerobot.configs.types import FeatureType, NormalizationMode
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+from lerobot.optim import AdamConfig, OptimizerConfig
+from lerobot.policies.factory import make_policy, make_pre_post_processors
+from lerobot.utils.constants import CHECKPOINTS_DIR, LAST_CHECKPOINT_LINK
+from lerobot.utils.random_utils import set_seed
+from torch import Tensor
+from tqdm.auto import tqdm
+
+from cogail_lerobot.data.recipes import build_dataset, default_root, load_recipe
+from cogail_lerobot.data.writer import load_split
+from cogail_lerobot.evaluation.replay import load_demo_actions, replay_evaluate
+from cogail_lerobot.gail.checkpoint import (
+    TrainState,
+    load_training_checkpoint,
+    save_best_checkpoint,
+    save_training_checkpoint,
+)
+from cogail_lerobot.gail.config import GailTrainConfig
+from cogail_lerobot.gail.discriminator import Discriminator, discriminator_loss
+from cogail_lerobot.gail.expert import ExpertData, check_dataset_features, load_expert_data
+from cogail_lerobot.gail.losses import strategy_classifier_loss, strategy_reconstruction_loss, warm_start_loss
+from cogail_lerobot.gail.normalizer import ReturnScaler
+from cogail_lerobot.gail.rollout import EpisodeStreams, Rollout
+from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
+
+logger = logging.getLogger(__name__)
+
+DEFAULT_RECIPE = "fetch_quest"
+"""Recipe named in error messages when the config names none."""
+# Frames never enter the datasets' video decoder here; naming pyav keeps torchcodec from probing FFmpeg.
+_VIDEO_BACKEND = "pyav"
+
+
+class TrainingDiverged(RuntimeError):
+    """A loss became NaN or infinite; the last checkpoint on disk is the last good one."""
+
+
+@dataclass
+class TrainResult:
+    """What a finished run reports (also what the benchmark reads)."""
+
+    output_dir: Path
+    updates: int
+    env_steps: int
+    last_checkpoint: Path | None
+    best_success: float | None
+    seconds: dict[str, float] = field(default_factory=dict)
+    """Wall time per phase: bc, rollout, discriminator, ppo, evaluate, checkpoint."""
+    last_metrics: dict[str, float] = field(default_factory=dict)
+
+
+# ---------------------------------------------------------------------------------------------------
+# Phases.
+
+
+def bc_warm_start(
+    policy: CogailPolicy,
+    optimizer: torch.optim.Optimizer,
+    expert: ExpertData,
+    epochs: int,
+    batch_size: int,
+    generator: torch.Generator,
+) -> float:
+    """Behaviour cloning on the expert data; returns the last epoch's mean loss.
+
+    GAIL types use the original's warm start (MSE of the mean for random z); ``cogail_bc``, which is
+    trained by nothing else, uses its whole offline objective (``policy.offline_losses``).
+    """
+    mean_loss = float("nan")
+    for _ in range(epochs):
+        losses = []
+        for idx in _shuffled_batches(len(expert), batch_size, generator):
+            batch = expert[idx]
+            if policy.config.uses_gail:
+                loss = warm_start_loss(policy, batch.obs, batch.actions, generator)
+            else:
+                loss = policy.offline_losses(batch.obs, batch.actions, batch.labels, generator)[0]
+            _stop_if_not_finite(loss, {"bc_loss": loss}, "the behaviour-cloning warm start")
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+            losses.append(loss.detach())
+        mean_loss = torch.stack(losses).mean().item()
+    return mean_loss
+
+
+@torch.no_grad()
+def collect_rollout(
+    policy: CogailPolicy, streams: EpisodeStreams, steps: int, generator: torch.Generator
+) -> Rollout:
+    """``steps`` steps of all N streams, actions sampled from the co-policy for each episode's z."""
+    device = policy.model.log_std.device
+    n, obs_dim = streams.obs.shape
+    rollout = Rollout.empty(steps, n, obs_dim, streams.z.shape[1], policy.config.action_dim, device)
+    truncations: list[tuple[int, np.ndarray, np.ndarray]] = []
+    for t in range(steps):
+        obs, z = rollout.obs[t], rollout.z[t]
+        obs.copy_(torch.from_numpy(streams.obs))
+        z.copy_(torch.from_numpy(streams.z))
+        dist = policy.distribution(obs, z)
+        noise = torch.randn(dist.loc.shape, generator=generator).to(device)
+        actions = dist.loc + dist.scale * noise
+        rollout.actions[t] = actions
+        rollout.log_probs[t] = dist.log_prob(actions).sum(-1)
+        rollout.values[t] = policy.model.critic(obs, z).squeeze(-1)
+        step = streams.step(actions.cpu().numpy())
+        rollout.success[t] = torch.from_numpy(step.success)
+        rollout.truncated[t] = torch.from_numpy(step.truncated)
+        if step.truncated.any():
+            truncations.append((t, np.flatnonzero(step.truncated), step.final_obs))
+    obs, z = torch.from_numpy(streams.obs).to(device), torch.from_numpy(streams.z).to(device)
+    rollout.last_value = policy.model.critic(obs, z).squeeze(-1)
+    if truncations:
+        # Values of every truncated episode's last state in one batch: its return would have gone on.
+        t_index = torch.from_numpy(np.concatenate([np.full(len(rows), t) for t, rows, _ in truncations]))
+        rows = torch.from_numpy(np.concatenate([rows for _, rows, _ in truncations]))
+        final_obs = torch.from_numpy(np.concatenate([obs for _, _, obs in truncations])).to(device)
+        final_z = rollout.z[t_index, rows]
+        rollout.bootstrap[t_index, rows] = policy.model.critic(final_obs, final_z).squeeze(-1)
+    return rollout
+
+
+def update_discriminator(
+    disc: Discriminator,
+    optimizer: torch.optim.Optimizer,
+    rollout: Rollout,
+    expert: ExpertData,
+    epochs: int,
+    batch_size: int,
+    penalty_weight: float,
+    generator: torch.Generator,
+) -> dict[str, float]:
+    """``epochs`` passes of paired expert / rollout minibatches (as many pairs as the smaller side has)."""
+    obs, actions = rollout.flat("obs"), rollout.flat("actions")
+    size = min(batch_size, len(obs), len(expert))
+    pairs = min(len(obs), len(expert)) // size
+    logs = defaultdict(list)
+    for _ in range(epochs):
+        policy_idx = torch.randperm(len(obs), generator=generator)[: pairs * size].view(pairs, size)
+        expert_idx = torch.randperm(len(expert), generator=generator)[: pairs * size].view(pairs, size)
+        policy_batches = zip(obs[policy_idx], actions[policy_idx], strict=True)
+        expert_batch = expert[expert_idx]
+        expert_batches = zip(expert_batch.obs, expert_batch.actions, strict=True)
+        batches = zip(policy_batches, expert_batches, strict=True)
+        for (policy_obs, policy_actions), (expert_obs, expert_actions) in batches:
+            loss, info = discriminator_loss(
+                disc, expert_obs, expert_actions, policy_obs, policy_actions, penalty_weight, generator
+            )
+            _stop_if_not_finite(loss, info, "the discriminator update")
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+            for name, value in info.items():
+                logs[name].append(value)
+    return {name: torch.stack(values).mean().item() for name, values in logs.items()}
+
+
+@torch.no_grad()
+def discriminator_reward(disc: Discriminator, rollout: Rollout, scaler: ReturnScaler) -> Tensor:
+    """(T, N) rewards: the logit log D/(1-D) of every rollout sample, scaled by the return's spread."""
+    steps, n = rollout.values.shape
+    logits = disc(rollout.flat("obs"), rollout.flat("actions")).view(steps, n)
+    scaled = scaler(logits.cpu().double().numpy(), rollout.done.cpu().numpy())
+    return torch.from_numpy(scaled).to(rollout.values.device)
+
+
+def compute_advantages(rollout: Rollout, gamma: float, gae_lambda: float) -> tuple[Tensor, Tensor]:
+    """GAE advantages and value targets (T, N).
+
+    A success ends its return (nothing follows it); a truncation is only the step cap, so its return
+    goes on from the value of the state it stopped in. Neither lets the next episode's advantage leak
+    back across the boundary.
+    """
+    next_values = torch.cat([rollout.values[1:], rollout.last_value[None]])
+    next_values = torch.where(rollout.truncated, rollout.bootstrap, next_values)
+    next_values = next_values.masked_fill(rollout.success, 0.0)
+    deltas = rollout.rewards + gamma * next_values - rollout.values
+    carry = (~rollout.done).float() * gamma * gae_lambda
+    advantages = torch.zeros_like(deltas)
+    running = torch.zeros_like(deltas[0])
+    for t in reversed(range(deltas.shape[0])):
+        running = deltas[t] + carry[t] * running
+        advantages[t] = running
+    return advantages, advantages + rollout.values
+
+
+def ppo_update(
+    policy: CogailPolicy,
+    optimizer: torch.optim.Optimizer,
+    rollout: Rollout,
+    advantages: Tensor,
+    returns: Tensor,
+    expert: ExpertData,
+    cfg: GailTrainConfig,
+    generator: torch.Generator,
+) -> dict[str, float]:
+    """PPO epochs over the rollout, each minibatch paired with an expert minibatch for L_a / classifier."""
+    samples = {name: rollout.flat(name) for name in ("obs", "z", "actions", "log_probs", "values")}
+    samples["returns"] = returns.reshape(-1)
+    flat_adv = advantages.reshape(-1)
+    samples["advantages"] = (flat_adv - flat_adv.mean()) / (flat_adv.std() + 1e-5)
+    total = len(flat_adv)
+    size = total // cfg.num_minibatches
+    params = list(policy.parameters())
+    logs = defaultdict(list)
+    for _ in range(cfg.ppo_epochs):
+        # One gather per epoch; the minibatches are then contiguous slices of it.
+        perm = torch.randperm(total, generator=generator)
+        shuffled = {name: value[perm] for name, value in samples.items()}
+        expert_batches = expert[_expert_batches(cfg.num_minibatches, len(expert), cfg.batch_size, generator)]
+        for k in range(cfg.num_minibatches):
+            mb = {name: value[k * size : (k + 1) * size] for name, value in shuffled.items()}
+            terms, mean = ppo_losses(policy, mb, cfg)
+            terms |= co_gail_losses(policy, mb, mean, expert_batches[k])
+            loss = sum(weight * value for weight, value in terms.values())
+            _stop_if_not_finite(loss, {name: value for name, (_, value) in terms.items()}, "the PPO update")
+            optimizer.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(params, cfg.optimizer.grad_clip_norm, foreach=True)
+            optimizer.step()
+            for name, (_, value) in terms.items():
+                logs[name].append(value.detach())
+    info = {name: torch.stack(values).mean().item() for name, values in logs.items()}
+    info["action_std"] = policy.model.log_std.exp().mean().item()
+    return info
+
+
+def ppo_losses(
+    policy: CogailPolicy, mb: dict[str, Tensor], cfg: GailTrainConfig
+) -> tuple[dict[str, tuple[float, Tensor]], Tensor]:
+    """(weight, value) of PPO's terms on a rollout minibatch, and the policy mean (for L_z)."""
+    clip = cfg.clip_param
+    dist = policy.distribution(mb["obs"], mb["z"])
+    ratio = (dist.log_prob(mb["actions"]).sum(-1) - mb["log_probs"]).exp()
+    adv = mb["advantages"]
+    policy_loss = -torch.min(ratio * adv, ratio.clamp(1 - clip, 1 + clip) * adv).mean()
+    values = policy.model.critic(mb["obs"], mb["z"]).squeeze(-1)
+    value_error = (values - mb["returns"]).pow(2)
+    if cfg.clip_value_loss:
+        clipped = mb["values"] + (values - mb["values"]).clamp(-clip, clip)
+        value_error = torch.max(value_error, (clipped - mb["returns"]).pow(2))
+    terms = {"policy_loss": (1.0, policy_loss), "value_loss": (cfg.value_coef, 0.5 * value_error.mean())}
+    if cfg.entropy_coef:
+        terms["entropy"] = (-cfg.entropy_coef, dist.entropy().sum(-1).mean())
+    return terms, dist.loc
+
+
+def co_gail_losses(
+    policy: CogailPolicy, mb: dict[str, Tensor], mean: Tensor, expert: ExpertData
+) -> dict[str, tuple[float, Tensor]]:
+    """(weight, value) of L_z (rollout minibatch), L_a and alpha-1's classifier loss (expert minibatch).
+
+    Terms whose weight is 0, or that need a strategy code the policy does not have, are left out.
+    """
+    config, terms = policy.config, {}
+    if policy.model.psi is None:
+        return terms
+    obs, actions = expert.obs, expert.actions
+    if config.lambda_z:
+        terms["lz_loss"] = (config.lambda_z, strategy_reconstruction_loss(policy, mb["obs"], mb["z"], mean))
+    if config.lambda_a:
+        terms["la_loss"] = (config.lambda_a, policy.model.human_reconstruction_error(obs, actions))
+    lambda_classifier = getattr(config, "lambda_classifier", 0.0)
+    if lambda_classifier:
+        terms["classifier_loss"] = (
+            lambda_classifier,
+            strategy_classifier_loss(policy, obs, actions, expert.labels),
+        )
+    return terms
+
+
+# ---------------------------------------------------------------------------------------------------
+# The loop.
+
+
+def train(cfg: GailTrainConfig) -> TrainResult:
+    """Run (or resume) the training run described by a validated ``cfg``."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(cfg.torch_threads)
+    try:
+        return _train(cfg)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _train(cfg: GailTrainConfig) -> TrainResult:
+    if cfg.seed is not None:
+        set_seed(cfg.seed)
+    seconds: dict[str, float] = defaultdict(float)
+    dataset = prepare_dataset(cfg)
+    needs_labels = bool(getattr(cfg.policy, "lambda_classifier", 0.0))
+    check_dataset_features(dataset, needs_labels, cfg.policy.type, cfg.dataset_recipe or DEFAULT_RECIPE)
+    split = _dataset_split(dataset)
+
+    policy = make_policy(cfg.policy, ds_meta=dataset.meta)
+    _check_policy_units(policy)
+    preprocessor, postprocessor = _make_processors(cfg, dataset)
+    history, device = policy.config.history, policy.model.log_std.device
+    expert = load_expert_data(dataset, split["train"], history, needs_labels).to(device)
+    heldout = split.get("heldout", [])[: cfg.eval_episodes or None]
+    demos = load_demo_actions(dataset, heldout) if heldout else []
+    logger.info(
+        "%s on %s: %d expert samples from %d train episodes, %d held-out episodes for replay",
+        cfg.policy.type,
+        dataset.repo_id,
+        len(expert),
+        len(split["train"]),
+        len(demos),
+    )
+
+    seed = cfg.seed if cfg.seed is not None else int(np.random.SeedSequence().entropy % 2**63)
+    generator = torch.Generator().manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    disc = Discriminator(history * policy.config.state_dim, policy.config.action_dim, cfg.disc_hidden)
+    optimizers = {
+        "policy": _build_optimizer(cfg.optimizer, policy.get_optim_params()),
+        "discriminator": torch.optim.Adam(disc.to(device).parameters(), lr=cfg.disc_lr, fused=True),
+    }
+    streams = EpisodeStreams(cfg.num_envs, history, policy.config.latent_dim, rng)
+    scaler = ReturnScaler(cfg.num_envs, cfg.gamma)
+    state = TrainState(policy, disc, optimizers, streams, scaler, generator, rng)
+
+    if cfg.resume:
+        load_training_checkpoint(cfg.checkpoint_path, state)
+        logger.info("Resumed from %s at update %d/%d", cfg.checkpoint_path, state.update, cfg.steps)
+    else:
+        clock = time.perf_counter()
+        loss = bc_warm_start(policy, optimizers["policy"], expert, cfg.bc_epochs, cfg.batch_size, generator)
+        seconds["bc"] += time.perf_counter() - clock
+        logger.info("Behaviour cloning: %d epochs, final loss %.4f", cfg.bc_epochs, loss)
+
+    result = TrainResult(cfg.output_dir, state.update, state.update * cfg.steps_per_update, None, None)
+    if policy.config.uses_gail:
+        _gail_updates(cfg, state, expert, demos, (preprocessor, postprocessor), seconds, result)
+    else:
+        state.update = cfg.steps
+        _evaluate(cfg, state, demos, preprocessor, postprocessor, seconds)
+        result.last_checkpoint = _checkpoint(cfg, state, preprocessor, postprocessor, seconds)
+    if cfg.policy.push_to_hub:
+        policy.push_model_to_hub(cfg)
+        preprocessor.push_to_hub(cfg.policy.repo_id)
+        postprocessor.push_to_hub(cfg.policy.repo_id)
+    result.updates, result.env_steps = state.update, state.update * cfg.steps_per_update
+    result.best_success = state.best_success if state.best_success >= 0 else None
+    result.seconds = dict(seconds)
+    return result
+
+
+def _gail_updates(cfg, state: TrainState, expert, demos, processors, seconds, result: TrainResult) -> None:
+    """Updates until ``cfg.steps``, with logging, periodic replay evaluation and checkpoints."""
+    wandb = _wandb_logger(cfg)
+    progress = tqdm(total=cfg.steps, initial=state.update, desc="GAIL updates", unit="update")
+    while state.update < cfg.steps:
+        clock = time.perf_counter()
+        try:
+            metrics = _one_update(cfg, state, expert, seconds)
+        except TrainingDiverged as error:
+            last = Path(cfg.output_dir) / CHECKPOINTS_DIR / LAST_CHECKPOINT_LINK
+            kept = (
+                f"the last good checkpoint, {last.resolve()}, is kept"
+                if last.exists()
+                else "no checkpoint yet"
+            )
+            raise TrainingDiverged(
+                f"{error} of update {state.update + 1}; stopping ({kept}). Lower the learning rates or check "
+                "the data."
+            ) from None
+        state.update += 1
+        metrics["env_steps_per_s"] = cfg.steps_per_update / (time.perf_counter() - clock)
+        final = state.update == cfg.steps
+        if cfg.env_eval_freq and (state.update % cfg.env_eval_freq == 0 or final):
+            replay = _evaluate(cfg, state, demos, *processors, seconds)
+            if replay is not None:
+                metrics["replay_success"] = replay
+        if final or (cfg.save_freq > 0 and state.update % cfg.save_freq == 0):
+            result.last_checkpoint = _checkpoint(cfg, state, *processors, seconds)
+        progress.update(1)
+        progress.set_postfix(
+            success=f"{metrics['selfplay_success']:.2f}", disc_acc=f"{metrics['disc_accuracy']:.2f}"
+        )
+        if cfg.log_freq > 0 and (state.update % cfg.log_freq == 0 or final):
+            progress.write(_log_line(state.update, cfg, metrics))
+            if wandb is not None:
+                wandb.log_dict(metrics, state.update)
+        result.last_metrics = metrics
+    progress.close()
+
+
+def _one_update(
+    cfg: GailTrainConfig, state: TrainState, expert: ExpertData, seconds: dict[str, float]
+) -> dict[str, float]:
+    """Rollout, discriminator, reward, advantages and PPO for update number ``state.update``."""
+    policy, optimizers, generator = state.policy, state.optimizers, state.generator
+    if cfg.linear_lr_decay:
+        for group in optimizers["policy"].param_groups:
+            group["lr"] = cfg.optimizer.lr * (1 - state.update / cfg.steps)
+
+    clock = time.perf_counter()
+    rollout = collect_rollout(policy, state.streams, cfg.steps_per_env, generator)
+    seconds["rollout"] += time.perf_counter() - clock
+
+    clock = time.perf_counter()
+    warmup = state.update < cfg.disc_warmup_updates
+    epochs = cfg.disc_warmup_epochs if warmup else cfg.disc_epochs
+    disc_info = update_discriminator(
+        state.disc,
+        optimizers["discriminator"],
+        rollout,
+        expert,
+        epochs,
+        cfg.batch_size,
+        cfg.grad_penalty,
+        generator,
+    )
+    rollout.rewards = discriminator_reward(state.disc, rollout, state.scaler)
+    seconds["discriminator"] += time.perf_counter() - clock
+
+    clock = time.perf_counter()
+    advantages, returns = compute_advantages(rollout, cfg.gamma, cfg.gae_lambda)
+    ppo_info = ppo_update(policy, optimizers["policy"], rollout, advantages, returns, expert, cfg, generator)
+    seconds["ppo"] += time.perf_counter() - clock
+
+    ended = rollout.done.sum().item()
+    return {
+        "selfplay_success": rollout.success.sum().item() / ended if ended else 0.0,
+        "selfplay_episodes": float(ended),
+        "reward": rollout.rewards.mean().item(),
+        **disc_info,
+        **ppo_info,
+    }
+
+
+# ---------------------------------------------------------------------------------------------------
+# Setup and bookkeeping.
+
+
+def prepare_dataset(cfg: GailTrainConfig) -> LeRobotDataset:
+    """Open the configured dataset, building it from ``cfg.dataset_recipe`` first if it is missing."""
+    repo_id = cfg.dataset.repo_id
+    root = Path(cfg.dataset.root).expanduser() if cfg.dataset.root else default_root(repo_id)
+    if not (root / "meta" / "info.json").is_file():
+        if cfg.dataset_recipe is None:
+            raise FileNotFoundError(
+                f"Dataset {repo_id!r} not found at {root}. Build it first (`cogail dataset build "
+                f"{DEFAULT_RECIPE} --root {root}`), or name a recipe with dataset_recipe=<name> so that "
+                "`cogail train` builds it."
+            )
+        recipe = load_recipe(cfg.dataset_recipe)
+        print(f"Dataset {repo_id!r} not found at {root}: building it from recipe {recipe.name!r} first.")
+        build_dataset(recipe, root=root, repo_id=repo_id)
+    return LeRobotDataset(repo_id, root=root, video_backend=_VIDEO_BACKEND)
+
+
+def _dataset_split(dataset: LeRobotDataset) -> dict[str, list[int]]:
+    try:
+        split = load_split(dataset.root)
+    except FileNotFoundError:
+        logger.warning(
+            "%s has no cogail split (meta/cogail.json): training on all %d episodes, no replay evaluation.",
+            dataset.repo_id,
+            dataset.meta.total_episodes,
+        )
+        return {"train": list(range(dataset.meta.total_episodes))}
+    if not split.get("train"):
+        raise ValueError(f"Dataset {dataset.repo_id!r} at {dataset.root} has no episodes in its train split.")
+    return split
+
+
+def _check_policy_units(policy: CogailPolicy) -> None:
+    """Rollouts feed raw simulator states to the networks, so the policy must not normalise them."""
+    mapping = policy.config.normalization_mapping
+    for kind in (FeatureType.STATE, FeatureType.ACTION):
+        mode = mapping.get(kind.value, mapping.get(kind))
+        if mode not in (None, NormalizationMode.IDENTITY):
+            raise ValueError(
+                f"The GAIL trainer runs the networks on raw simulator states and actions, but the policy "
+                f"normalises {kind.value} with {mode}; set --policy.normalization_mapping to IDENTITY for "
+                "STATE and ACTION (the Co-GAIL presets do)."
+            )
+
+
+def _make_processors(cfg: GailTrainConfig, dataset: LeRobotDataset):
+    if cfg.resume and cfg.policy.pretrained_path is not None:
+        return make_pre_post_processors(cfg.policy, pretrained_path=cfg.policy.pretrained_path)
+    return make_pre_post_processors(cfg.policy, dataset_stats=dataset.meta.stats)
+
+
+def _evaluate(cfg, state: TrainState, demos, preprocessor, postprocessor, seconds) -> float | None:
+    """Replay the held-out demos; a new best success rate also becomes ``checkpoints/best``."""
+    if not demos:
+        return None
+    clock = time.perf_counter()
+    success = replay_evaluate(state.policy, demos).success_rate
+    if success > state.best_success:
+        state.best_success = success
+        save_best_checkpoint(cfg, state, success, preprocessor, postprocessor)
+    seconds["evaluate"] += time.perf_counter() - clock
+    return success
+
+
+def _checkpoint(cfg, state: TrainState, preprocessor, postprocessor, seconds) -> Path:
+    clock = time.perf_counter()
+    path = save_training_checkpoint(cfg, state, preprocessor, postprocessor)
+    seconds["checkpoint"] += time.perf_counter() - clock
+    return path
+
+
+def _build_optimizer(optimizer_cfg: OptimizerConfig, params) -> torch.optim.Optimizer:
+    """The preset's optimiser; Adam runs fused: for networks this small the per-parameter Python loop of
+    the default implementation costs more than the arithmetic (about a quarter of PPO's time)."""
+    if isinstance(optimizer_cfg, AdamConfig):
+        hyper = {k: v for k, v in vars(optimizer_cfg).items() if k != "grad_clip_norm"}
+        return torch.optim.Adam(params, **hyper, fused=True)
+    return optimizer_cfg.build(params)
+
+
+def _wandb_logger(cfg: GailTrainConfig):
+    if not (cfg.wandb.enable and cfg.wandb.project):
+        return None
+    from lerobot.common.wandb_utils import WandBLogger
+
+    return WandBLogger(cfg)
+
+
+def _stop_if_not_finite(loss: Tensor, terms: dict[str, Tensor], phase: str) -> None:
+    """Stop before a NaN or infinite loss reaches the weights, naming the terms that went bad."""
+    if not torch.isfinite(loss):
+        bad = [name for name, value in terms.items() if not torch.isfinite(value).all()] or ["the total loss"]
+        raise TrainingDiverged(f"{', '.join(bad)} became {loss.item()} in {phase}")
+
+
+def _log_line(update: int, cfg: GailTrainConfig, m: dict[str, float]) -> str:
+    parts = [
+        f"update {update}/{cfg.steps}",
+        f"env steps {update * cfg.steps_per_update}",
+        f"{m['env_steps_per_s']:.0f} steps/s",
+        f"self-play success {m['selfplay_success']:.2f} ({m['selfplay_episodes']:.0f} ep)",
+        f"disc acc {m['disc_accuracy']:.2f}",
+    ]
+    losses = (
+        "disc_loss",
+        "grad_penalty",
+        "policy_loss",
+        "value_loss",
+        "lz_loss",
+        "la_loss",
+        "classifier_loss",
+    )
+    parts += [f"{name} {m[name]:.4f}" for name in losses if name in m]
+    if "replay_success" in m:
+        parts.append(f"replay success {m['replay_success']:.2f}")
+    return " | ".join(parts)
+
+
+def _shuffled_batches(n: int, batch_size: int, generator: torch.Generator) -> list[Tensor]:
+    """Index batches of one shuffled epoch; the last, short batch is dropped unless it is the only one."""
+    perm = torch.randperm(n, generator=generator)
+    if n <= batch_size:
+        return [perm]
+    return list(perm[: n - n % batch_size].view(-1, batch_size))
+
+
+def _expert_batches(count: int, n: int, batch_size: int, generator: torch.Generator) -> Tensor:
+    """(count, min(batch_size, n)) expert indices: consecutive shuffles of the n samples, cut into batches."""
+    size = min(batch_size, n)
+    repeats = -(-count * size // n)
+    order = torch.cat([torch.randperm(n, generator=generator) for _ in range(repeats)])
+    return order[: count * size].view(count, size)

@@ -1,0 +1,111 @@
+"""Replay evaluation: the human replays held-out demos open-loop, ψ infers z, the robot plays the mean."""
+
+from __future__ import annotations
+
+import json
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import torch
+from torch import nn
+
+from cogail_lerobot.data.recipes import build_dataset, load_recipe
+from cogail_lerobot.data.writer import load_split
+from cogail_lerobot.evaluation import commands
+from cogail_lerobot.evaluation.replay import load_demo_actions, replay_evaluate
+from cogail_lerobot.gail import commands as train_commands
+
+
+@pytest.fixture
+def scripted(tmp_path):
+    """The tiny scripted recipe (every demo a success): dataset, held-out episodes, their actions."""
+    dataset = build_dataset(load_recipe("fetch_quest_tiny"), root=tmp_path / "tiny", progress=False)
+    episodes = load_split(tmp_path / "tiny")["heldout"]
+    return dataset, episodes, load_demo_actions(dataset, episodes)
+
+
+class ScriptedRobot(nn.Module):
+    """A stand-in co-policy whose robot plays given per-step actions and whose ψ records its inputs."""
+
+    def __init__(self, robot_actions: np.ndarray):
+        super().__init__()
+        self.config = SimpleNamespace(human_action_dim=2, history=10, state_dim=10)
+        self.model = nn.Module()
+        self.model.log_std = nn.Parameter(torch.zeros(4))
+        self.model.psi = self._psi
+        self.model.actor = self._actor
+        self.robot_actions, self.t, self.seen_human = robot_actions, 0, []
+
+    def _psi(self, obs, human):
+        self.seen_human.append(human.clone())
+        return torch.zeros(len(obs), 2)
+
+    def _actor(self, obs, z):
+        robot = torch.from_numpy(self.robot_actions[min(self.t, len(self.robot_actions) - 1)])
+        self.t += 1
+        return torch.cat([torch.full_like(robot, 99.0), robot], dim=1)  # the human half must be ignored
+
+
+def _robot_plan(demos: list[np.ndarray], horizon: int) -> np.ndarray:
+    plan = np.zeros((horizon, len(demos), 2), dtype=np.float32)
+    for e, demo in enumerate(demos):
+        plan[: len(demo), e] = demo[:, 2:]
+    return plan
+
+
+def test_robot_that_repeats_the_demo_succeeds_on_every_demo_at_its_last_step(scripted):
+    _, _, demos = scripted
+    lengths = np.array([len(d) for d in demos])
+    robot = ScriptedRobot(_robot_plan(demos, lengths.max()))
+    result = replay_evaluate(robot, demos)
+    assert result.success.all() and result.success_rate == 1.0
+    np.testing.assert_array_equal(result.lengths, lengths)
+    # ψ read the demo's human action of the current step, for all episodes at once.
+    for t in (0, 5):
+        np.testing.assert_array_equal(robot.seen_human[t].numpy(), np.stack([d[t, :2] for d in demos]))
+
+
+def test_episode_ends_when_its_demo_runs_out_and_an_idle_robot_fails(scripted):
+    _, _, demos = scripted
+    cut = [demos[0][:-5], *demos[1:]]
+    lengths = np.array([len(d) for d in cut])
+    result = replay_evaluate(ScriptedRobot(_robot_plan(cut, lengths.max())), cut)
+    assert result.success.tolist() == [False] + [True] * (len(cut) - 1)
+    np.testing.assert_array_equal(result.lengths, lengths)
+    idle = replay_evaluate(ScriptedRobot(np.zeros((lengths.max(), len(cut), 2), np.float32)), demos)
+    assert not idle.success.any()
+    np.testing.assert_array_equal(idle.lengths, [len(d) for d in demos])
+
+
+def test_replay_command_writes_success_rate_and_per_episode_outcomes(tmp_path, capsys, make_tiny_dataset):
+    root = make_tiny_dataset(num_train=2, num_heldout=3, steps=12)
+    train = [
+        "policy=cogail",
+        "env=fetch_quest",
+        "budget=tiny",
+        f"dataset.root={root}",
+        "dataset.repo_id=cogail/tiny",
+    ]
+    assert train_commands.main([*train, f"output_dir={tmp_path / 'run'}", "total_env_steps=400"]) == 0
+    checkpoint = tmp_path / "run" / "checkpoints" / "last" / "pretrained_model"
+    argv = [
+        "replay",
+        f"--policy.path={checkpoint}",
+        f"--dataset.root={root}",
+        "--output_dir",
+        str(tmp_path / "ev"),
+    ]
+    assert commands.main(argv) == 0
+    report = json.loads((tmp_path / "ev" / "replay_eval.json").read_text())
+    assert report["num_episodes"] == 3 and report["split"] == "heldout"
+    assert [e["episode_index"] for e in report["episodes"]] == load_split(root)["heldout"]
+    assert report["success_rate"] == np.mean([e["success"] for e in report["episodes"]])
+    assert all(1 <= e["length"] <= e["demo_length"] for e in report["episodes"])
+    assert "replay success" in capsys.readouterr().out
+
+
+def test_replay_command_rejects_a_folder_that_is_not_a_checkpoint(tmp_path, capsys, make_tiny_dataset):
+    root = make_tiny_dataset(num_train=1, num_heldout=1)
+    assert commands.main(["replay", f"--policy.path={tmp_path}", f"--dataset.root={root}"]) == 2
+    assert "not a policy checkpoint" in capsys.readouterr().err
