@@ -28,6 +28,7 @@ lint: install
 bench: install
 	$(BIN)/python benchmarks/fetch_env.py
 	$(BIN)/python benchmarks/dataset_build.py
+	$(BIN)/python benchmarks/train_fetch.py
 
 clean:
 	rm -rf $(VENV) outputs
