@@ -50,6 +50,12 @@ def _parser() -> argparse.ArgumentParser:
         type=Path,
         help="where to write replay_eval.json (default: outputs/eval/<time>_replay)",
     )
+    replay.add_argument(
+        "--hold_steps",
+        type=int,
+        default=0,
+        help="steps the human stands still after its demo ends (default: 0, the original's strict end)",
+    )
     replay.add_argument("--policy.device", dest="device", default="cpu", help="torch device (default: cpu)")
     return parser
 
@@ -97,7 +103,7 @@ def run_replay(args: argparse.Namespace) -> tuple[dict, Path]:
     config.device = args.device
     policy = get_policy_class(config.type).from_pretrained(args.policy_path, config=config)
     episodes = split[args.split]
-    result = replay_evaluate(policy, load_demo_actions(dataset, episodes))
+    result = replay_evaluate(policy, load_demo_actions(dataset, episodes), hold_steps=args.hold_steps)
 
     report = {
         "policy": str(args.policy_path),

@@ -5,6 +5,11 @@ step by step, whatever happens; ψ re-infers the strategy code at every step fro
 action (the human moves first, so its current action is known), and the robot plays the policy mean for
 that code. An episode succeeds if the game is won before the demo's actions run out (the original ends a
 replay when the demo file ends) or the 300-step cap. All episodes run in one batched simulator.
+
+``hold_steps`` relaxes the end: once the demo's actions run out the human stands still for up to that
+many more steps (within the cap) and the robot may still finish. The original's recordings carry idle
+frames (repeated lines) that its replay plays back, giving the robot such slack; demonstrations that
+end on their success frame have none, so the relaxed reading is reported beside the strict one.
 """
 
 from __future__ import annotations
@@ -59,8 +64,13 @@ def load_demo_actions(dataset: LeRobotDataset, episodes: Sequence[int]) -> list[
 
 
 @torch.no_grad()
-def replay_evaluate(policy: CogailPolicy, demos: Sequence[np.ndarray]) -> ReplayResult:
-    """Replay every demo's human actions against the policy's robot, all episodes batched."""
+def replay_evaluate(policy: CogailPolicy, demos: Sequence[np.ndarray], hold_steps: int = 0) -> ReplayResult:
+    """Replay every demo's human actions against the policy's robot, all episodes batched.
+
+    ``hold_steps``: steps the human stands still after its demo ends (0: the episode ends with the demo).
+    """
+    if hold_steps < 0:
+        raise ValueError(f"hold_steps must be >= 0, got {hold_steps}.")
     was_training = policy.training
     policy.eval()
     config, model = policy.config, policy.model
@@ -68,7 +78,8 @@ def replay_evaluate(policy: CogailPolicy, demos: Sequence[np.ndarray]) -> Replay
     n = len(demos)
     demo_lengths = np.array([len(d) for d in demos])
     sim = FetchQuestSim(n)
-    horizon = int(min(demo_lengths.max(), sim.max_steps))
+    play_lengths = np.minimum(demo_lengths + hold_steps, sim.max_steps)
+    horizon = int(play_lengths.max())
     human = np.zeros((horizon, n, a_h), dtype=np.float32)
     for e, demo in enumerate(demos):
         human[: min(len(demo), horizon), e] = demo[:horizon, :a_h]
@@ -86,7 +97,7 @@ def replay_evaluate(policy: CogailPolicy, demos: Sequence[np.ndarray]) -> Replay
         lengths += active
         success |= step.success & active
         # Finished episodes reset inside the simulator and play on unobserved; only `active` counts.
-        active &= ~step.done & (t + 1 < demo_lengths)
+        active &= ~step.done & (t + 1 < play_lengths)
         if not active.any():
             break
         history.push(step.states, new_episode=step.done)

@@ -78,6 +78,26 @@ def test_episode_ends_when_its_demo_runs_out_and_an_idle_robot_fails(scripted):
     np.testing.assert_array_equal(idle.lengths, [len(d) for d in demos])
 
 
+def test_hold_steps_let_a_late_robot_finish_after_the_demo_ends(scripted):
+    _, _, demos = scripted
+    # Demos the robot's own move completes (it moves on the last step): a late robot fails them.
+    demos = [d for d in demos if np.abs(np.round(d[-1, 2:], 1)).sum() > 0]
+    assert demos
+    late = 3
+    lengths = np.array([len(d) for d in demos])
+    plan = np.zeros((lengths.max() + late, len(demos), 2), dtype=np.float32)
+    for e, demo in enumerate(demos):  # the robot idles for `late` steps just before its final move
+        cut = len(demo) - 1
+        plan[:cut, e], plan[cut + late, e] = demo[:cut, 2:], demo[cut, 2:]
+    strict = replay_evaluate(ScriptedRobot(plan), demos)
+    assert not strict.success.any()
+    relaxed = replay_evaluate(ScriptedRobot(plan), demos, hold_steps=late)
+    assert relaxed.success.all()
+    np.testing.assert_array_equal(relaxed.lengths, lengths + late)
+    with pytest.raises(ValueError, match="hold_steps"):
+        replay_evaluate(ScriptedRobot(plan), demos, hold_steps=-1)
+
+
 def test_replay_command_writes_success_rate_and_per_episode_outcomes(tmp_path, capsys, make_tiny_dataset):
     root = make_tiny_dataset(num_train=2, num_heldout=3, steps=12)
     train = [
