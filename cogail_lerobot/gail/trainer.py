@@ -43,6 +43,7 @@ from cogail_lerobot.gail.checkpoint import (
     save_training_checkpoint,
 )
 from cogail_lerobot.gail.config import GailTrainConfig
+from cogail_lerobot.gail.curves import CURVE_FILE, MetricsLog, plot_learning_curve
 from cogail_lerobot.gail.discriminator import Discriminator, discriminator_loss
 from cogail_lerobot.gail.expert import ExpertData, check_dataset_features, load_expert_data
 from cogail_lerobot.gail.losses import strategy_classifier_loss, strategy_reconstruction_loss, warm_start_loss
@@ -376,6 +377,7 @@ def _train(cfg: GailTrainConfig) -> TrainResult:
 def _gail_updates(cfg, state: TrainState, expert, demos, processors, seconds, result: TrainResult) -> None:
     """Updates until ``cfg.steps``, with logging, periodic replay evaluation and checkpoints."""
     wandb = _wandb_logger(cfg)
+    metrics_log = MetricsLog(cfg.output_dir, resume_from_update=state.update)
     progress = tqdm(total=cfg.steps, initial=state.update, desc="GAIL updates", unit="update")
     while state.update < cfg.steps:
         clock = time.perf_counter()
@@ -399,6 +401,7 @@ def _gail_updates(cfg, state: TrainState, expert, demos, processors, seconds, re
             replay = _evaluate(cfg, state, demos, *processors, seconds)
             if replay is not None:
                 metrics["replay_success"] = replay
+        metrics_log.append(state.update, state.update * cfg.steps_per_update, metrics)
         if final or (cfg.save_freq > 0 and state.update % cfg.save_freq == 0):
             result.last_checkpoint = _checkpoint(cfg, state, *processors, seconds)
         progress.update(1)
@@ -411,6 +414,8 @@ def _gail_updates(cfg, state: TrainState, expert, demos, processors, seconds, re
                 wandb.log_dict(metrics, state.update)
         result.last_metrics = metrics
     progress.close()
+    curve = plot_learning_curve(metrics_log.path, Path(cfg.output_dir) / CURVE_FILE, title=cfg.policy.type)
+    logger.info("Learning curve: %s", curve)
 
 
 def _one_update(

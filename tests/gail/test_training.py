@@ -16,6 +16,7 @@ from safetensors.torch import load_file
 from cogail_lerobot.envs.fetch_quest.layout import ACTION_NAMES, STATE_NAMES
 from cogail_lerobot.gail import commands
 from cogail_lerobot.gail import trainer as trainer_module
+from cogail_lerobot.gail.curves import read_metrics
 
 KILL_AFTER_CHECKPOINT = """
 import os, signal, sys
@@ -61,7 +62,10 @@ def test_tiny_run_writes_lerobot_checkpoints_and_no_pickles(tiny_args, tmp_path,
     assert (state / "discriminator" / "optimizer_state.safetensors").is_file()
     assert json.loads((state / "training_step.json").read_text())["step"] == 3
     suffixes = {p.suffix for p in (tmp_path / "run").rglob("*") if p.is_file()}
-    assert suffixes <= {".json", ".safetensors"}
+    assert suffixes <= {".json", ".safetensors", ".jsonl", ".png"}  # no pickles anywhere
+    rows = read_metrics(tmp_path / "run" / "metrics.jsonl")
+    assert [r["update"] for r in rows] == [1, 2, 3] and "replay_success" in rows[1]
+    assert (tmp_path / "run" / "learning_curve.png").stat().st_size > 0
     policy = get_policy_class("cogail_alpha1").from_pretrained(model)
     assert policy.model.classifier is not None
     best = json.loads((out / "best" / "best.json").read_text())
@@ -94,6 +98,7 @@ def test_run_killed_after_a_checkpoint_resumes_there_and_ends_as_if_never_stoppe
 
     assert commands.main([f"output_dir={tmp_path / 'killed'}", "resume=true"]) == 0
     assert (checkpoints / "last").resolve().name == "000003"
+    assert [r["update"] for r in read_metrics(tmp_path / "killed" / "metrics.jsonl")] == [1, 2, 3]
     assert commands.main(tiny_args(out="straight")) == 0
     resumed = checkpoint_tensors(checkpoints / "last")
     straight = checkpoint_tensors(tmp_path / "straight" / "checkpoints" / "last")
