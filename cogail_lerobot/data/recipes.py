@@ -1,11 +1,14 @@
 """Dataset recipes: a small yaml file says where the demonstrations come from, how many, and the split.
 
-A recipe is looked up by name in the repository's ``datasets_cfg/`` folder or given as a path. Two
+A recipe is looked up by name in the repository's ``datasets_cfg/`` folder or given as a path. Three
 sources exist:
 
 - ``scripted``: the project's Fetch-Quest demonstrators (``cogail_lerobot.experts.fetch_quest``), with
   ``episodes`` giving per-strategy counts for each split. Only successful demonstrations are kept: a
   failed one is dropped and replaced by the split's next seed, and the drops are recorded.
+- ``handover_scripted``: the robosuite handover demonstrators (``cogail_lerobot.experts.handover``),
+  likewise, with every per-strategy count played once in each of the recipe's ``roles``; the
+  demonstrations run in a process pool, one worker per core.
 - ``original``: Co-GAIL's own demo files (``cogail_lerobot.data.original``), with ``splits`` giving
   inclusive demo-id ranges and ``strategy_groups`` the label of each id range.
 """
@@ -15,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import os
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -31,7 +35,8 @@ from cogail_lerobot.envs.fetch_quest.layout import ACTION_NAMES, MAX_STEPS, STAT
 
 RECIPES_DIR = Path(cogail_lerobot.__file__).resolve().parents[1] / "datasets_cfg"
 """The repository's recipe folder; ``load_recipe`` resolves bare names against it."""
-SOURCES = ("scripted", "original")
+SOURCES = ("scripted", "original", "handover_scripted")
+SCRIPTED_SOURCES = ("scripted", "handover_scripted")
 SEED_BLOCK = 1_000_000
 """Seeds one split of a scripted recipe may use: split i of a recipe with seed s draws its seeds from
 [(s * MAX_SPLITS + i) * SEED_BLOCK, ... + SEED_BLOCK), so splits and recipe seeds never share one."""
@@ -47,14 +52,18 @@ class Recipe:
     name: str
     repo_id: str
     source: str
-    """``scripted`` (the project's demonstrators) or ``original`` (Co-GAIL's demo files)."""
+    """``scripted`` / ``handover_scripted`` (the project's demonstrators) or ``original`` (Co-GAIL's
+    demo files)."""
     fps: int = 10
     seed: int = 0
     """Scripted: base of the demonstration seeds (see ``SEED_BLOCK``)."""
     max_steps: int = MAX_STEPS
     """Scripted: step cap of one demonstration."""
     episodes: dict[str, list[int]] = field(default_factory=dict)
-    """Scripted: split name -> episode count per strategy label (index = label)."""
+    """Scripted: split name -> episode count per strategy label (index = label); for the handover, per
+    strategy label and role."""
+    roles: list[int] = field(default_factory=list)
+    """Handover: the roles every count of ``episodes`` is played in (0 = the human gives, 1 = the robot)."""
     src: str | None = None
     """Original: folder holding the ``<id>.txt`` demo files (relative paths: to the working directory)."""
     splits: dict[str, list[list[int]]] = field(default_factory=dict)
@@ -69,13 +78,33 @@ class Recipe:
             raise ValueError(f"Recipe {self.name!r}: source must be one of {SOURCES}, got {self.source!r}.")
         if self.fps <= 0:
             raise ValueError(f"Recipe {self.name!r}: fps must be positive, got {self.fps}.")
-        if self.source == "scripted":
+        if self.roles and self.source != "handover_scripted":
+            raise ValueError(
+                f"Recipe {self.name!r}: 'roles' applies to handover_scripted recipes only; a {self.source} "
+                "recipe's role labels come from its strategies or its data."
+            )
+        if self.source in SCRIPTED_SOURCES:
             self._check_scripted()
         else:
             self._check_original()
 
     def _check_scripted(self) -> None:
-        from cogail_lerobot.experts.fetch_quest import NUM_STRATEGIES
+        if self.source == "handover_scripted":
+            from cogail_lerobot.envs.handover import FPS
+            from cogail_lerobot.experts.handover import NUM_STRATEGIES
+
+            if self.fps != FPS:
+                raise ValueError(
+                    f"Recipe {self.name!r}: the handover's arms run at {FPS} Hz, so its fps must be {FPS}; "
+                    f"got {self.fps}."
+                )
+            if not self.roles or not set(self.roles) <= {0, 1} or len(set(self.roles)) != len(self.roles):
+                raise ValueError(
+                    f"Recipe {self.name!r}: roles must list distinct roles out of 0 (the human gives) and 1 "
+                    f"(the robot gives), e.g. [0, 1]; got {self.roles}."
+                )
+        else:
+            from cogail_lerobot.experts.fetch_quest import NUM_STRATEGIES
 
         if not self.episodes:
             raise ValueError(f"Recipe {self.name!r}: a scripted recipe needs 'episodes' (counts per split).")
@@ -187,14 +216,24 @@ def build_dataset(
     repo_id: str | None = None,
     overwrite: bool = False,
     progress: bool = True,
+    workers: int | None = None,
 ) -> LeRobotDataset:
-    """Build the recipe's dataset at ``root`` (default: LeRobot's place for ``repo_id``)."""
+    """Build the recipe's dataset at ``root`` (default: LeRobot's place for ``repo_id``).
+
+    ``workers``: processes playing handover demonstrations (default: one per core)."""
     repo_id = repo_id or recipe.repo_id
     root = Path(root).expanduser() if root is not None else default_root(repo_id)
     provenance = {"recipe": dataclasses.asdict(recipe)}
+    state_names, action_names, robot_type = STATE_NAMES, ACTION_NAMES, "cogail_fetch_quest"
     if recipe.source == "scripted":
         episodes, split, dropped = _scripted_episodes(recipe)
         provenance["dropped"] = dropped
+    elif recipe.source == "handover_scripted":
+        from cogail_lerobot.envs.handover import state
+
+        episodes, split, dropped, failures = _handover_episodes(recipe, progress, workers)
+        provenance["dropped"], provenance["failures"] = dropped, failures
+        state_names, action_names, robot_type = state.STATE_NAMES, state.ACTION_NAMES, "cogail_handover_panda"
     else:
         from cogail_lerobot.data.original import original_episodes
 
@@ -212,8 +251,9 @@ def build_dataset(
         repo_id=repo_id,
         fps=recipe.fps,
         split=split,
-        state_names=STATE_NAMES,
-        action_names=ACTION_NAMES,
+        state_names=state_names,
+        action_names=action_names,
+        robot_type=robot_type,
         overwrite=overwrite,
         provenance=provenance,
         progress=progress,
@@ -221,12 +261,12 @@ def build_dataset(
 
 
 def _scripted_episodes(recipe: Recipe) -> tuple[list[Episode], dict[str, list[int]], dict[str, list[int]]]:
-    """Successful demonstrations for every (split, strategy) slot; failures are replaced by new seeds.
+    """Successful Fetch-Quest demonstrations for every (split, strategy) slot; failures are replaced.
 
     Returns the episodes (split by split, strategy by strategy), the split, and the number of dropped
     demonstrations per split and strategy.
     """
-    from cogail_lerobot.experts.fetch_quest import demonstrate
+    from cogail_lerobot.experts import fetch_quest
 
     slots = [
         (split, strategy)
@@ -234,9 +274,62 @@ def _scripted_episodes(recipe: Recipe) -> tuple[list[Episode], dict[str, list[in
         for strategy, count in enumerate(counts)
         for _ in range(count)
     ]
+
+    def play(keys: list[int], seeds: list[int]) -> list[Episode]:
+        return fetch_quest.demonstrate(keys, seeds, max_steps=recipe.max_steps)
+
+    filled, dropped_slots, _ = _fill_slots(recipe, slots, play, "(split, strategy)")
+    dropped = {
+        split: [dropped_slots[split, strategy] for strategy in range(len(counts))]
+        for split, counts in recipe.episodes.items()
+    }
+    return filled, _split_of(recipe, slots), dropped
+
+
+def _handover_episodes(
+    recipe: Recipe, progress: bool, workers: int | None
+) -> tuple[list[Episode], dict[str, list[int]], dict[str, list[list[int]]], dict[str, int]]:
+    """Successful handover demonstrations for every (split, role, strategy) slot; failures are replaced.
+
+    Returns the episodes (split by split, role by role, strategy by strategy), the split, the dropped
+    demonstrations per split, role and strategy, and the dropped ones per cause.
+    """
+    from cogail_lerobot.experts import handover
+
+    slots = [
+        (split, (role, strategy))
+        for split, counts in recipe.episodes.items()
+        for role in recipe.roles
+        for strategy, count in enumerate(counts)
+        for _ in range(count)
+    ]
+
+    def play(keys: list[tuple[int, int]], seeds: list[int]) -> list[Episode]:
+        roles, strategies = zip(*keys, strict=True) if keys else ((), ())
+        return handover.demonstrate(
+            strategies, roles, seeds, max_steps=recipe.max_steps, workers=workers, progress=progress
+        )
+
+    filled, dropped_slots, causes = _fill_slots(recipe, slots, play, "(split, (role, strategy))")
+    dropped = {
+        split: [[dropped_slots[split, (role, s)] for s in range(len(counts))] for role in recipe.roles]
+        for split, counts in recipe.episodes.items()
+    }
+    return filled, _split_of(recipe, slots), dropped, dict(sorted(causes.items()))
+
+
+def _fill_slots(
+    recipe: Recipe, slots: list[tuple], play: Callable[[list, list[int]], list[Episode]], slot_name: str
+) -> tuple[list[Episode], Counter, Counter]:
+    """Play every (split, key) slot, replaying failed ones with the split's next seeds.
+
+    Returns the successful episode of every slot, the failures per slot and per cause
+    (``episode.extra["failure"]`` where the demonstrator says why).
+    """
     split_names = list(recipe.episodes)
     next_seed = {s: (recipe.seed * MAX_SPLITS + i) * SEED_BLOCK for i, s in enumerate(split_names)}
-    dropped = {s: [0] * len(recipe.episodes[s]) for s in split_names}
+    dropped: Counter = Counter()
+    causes: Counter = Counter()
     filled: list[Episode | None] = [None] * len(slots)
     pending = list(range(len(slots)))
     for _ in range(MAX_REPLACEMENT_ROUNDS):
@@ -245,14 +338,14 @@ def _scripted_episodes(recipe: Recipe) -> tuple[list[Episode], dict[str, list[in
             split = slots[slot][0]
             seeds.append(next_seed[split])
             next_seed[split] += 1
-        episodes = demonstrate([slots[s][1] for s in pending], seeds, max_steps=recipe.max_steps)
+        episodes = play([slots[s][1] for s in pending], seeds)
         still = []
         for slot, episode in zip(pending, episodes, strict=True):
             if episode.success:
                 filled[slot] = episode
             else:
-                split, strategy = slots[slot]
-                dropped[split][strategy] += 1
+                dropped[slots[slot]] += 1
+                causes[str(episode.extra.get("failure", "failed"))] += 1
                 still.append(slot)
         pending = still
         if not pending:
@@ -260,14 +353,18 @@ def _scripted_episodes(recipe: Recipe) -> tuple[list[Episode], dict[str, list[in
     if pending:
         missing = Counter(slots[s] for s in pending)
         raise RuntimeError(
-            f"Recipe {recipe.name!r}: the demonstrator kept failing for (split, strategy) "
+            f"Recipe {recipe.name!r}: the demonstrator kept failing for {slot_name} "
             f"{dict(missing)} after {MAX_REPLACEMENT_ROUNDS} rounds of new seeds; raise max_steps or "
             "lower those counts."
         )
-    split: dict[str, list[int]] = {s: [] for s in split_names}
+    return filled, dropped, causes
+
+
+def _split_of(recipe: Recipe, slots: list[tuple]) -> dict[str, list[int]]:
+    split: dict[str, list[int]] = {s: [] for s in recipe.episodes}
     for index, (name, _) in enumerate(slots):
         split[name].append(index)
-    return filled, split, dropped
+    return split
 
 
 def summarize(root: str | Path) -> str:
@@ -301,8 +398,12 @@ def summarize(root: str | Path) -> str:
         )
     dropped = meta.get("provenance", {}).get("dropped")
     if dropped is not None:
-        counts = ", ".join(f"{split} {sum(per)}" for split, per in dropped.items())
+        counts = ", ".join(f"{split} {int(np.sum(per))}" for split, per in dropped.items())
         lines.append(f"  failed demonstrations dropped and replaced by the next seed: {counts}")
+    failures = meta.get("provenance", {}).get("failures")
+    if failures:
+        causes = ", ".join(f"{cause} {count}" for cause, count in failures.items())
+        lines.append(f"  dropped demonstrations by cause: {causes}")
     return "\n".join(lines)
 
 

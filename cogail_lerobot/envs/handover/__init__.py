@@ -1,0 +1,21 @@
+"""Robosuite two-arm handover with swappable giver/receiver roles: task, per-frame state, gym env, batch.
+
+This module stays free of robosuite so that registering the env costs nothing; robosuite is imported
+when an env is made.
+"""
+
+import gymnasium as gym
+
+GYM_ID = "cogail/Handover-v0"
+FPS = 20
+"""Control rate of the arms (robosuite's default), and so the dataset and video rate."""
+MAX_STEPS = 300
+"""Default episode cap: 15 s at 20 Hz."""
+
+
+def register_gym_env() -> None:
+    """Register ``GYM_ID`` unless it already is, so repeated imports or reloads never warn."""
+    if GYM_ID not in gym.registry:
+        gym.register(
+            id=GYM_ID, entry_point="cogail_lerobot.envs.handover.env:HandoverEnv", max_episode_steps=MAX_STEPS
+        )

@@ -1,0 +1,461 @@
+"""Scripted giver and receiver for the robosuite handover: four strategies, both roles, human-like variation.
+
+A strategy is where the giver offers the hammer, seen from the giver: low or high, to its left or its
+right. Both agents know it, as two people who have agreed on a handover do: the giver carries the
+hammer there and the receiver reaches out to it before the hammer arrives, so the human's motion tells
+the strategy in both roles.
+
+Each agent is a phase machine over poses in its own frame (its arm's base: x toward the partner, y to
+its left, z up), closed-loop on the simulation: the giver grasps the handle's free end from above,
+lifts, turns the handle toward the receiver and brings the receiver's grasp point (next to the head) to
+the handover point; the receiver waits above that point, tilted away from the giver's hand, follows the
+handle down once it is steady and closes; the giver opens, moves straight up and goes home while the
+receiver pulls the hammer toward itself. Because the scripts live in the agents' own frames, the same
+script plays the giver (or the receiver) whichever arm it drives.
+
+Per-episode variation, drawn from the episode's seed: both agents' speeds, the handover point, the
+grasp points on the handle, the hover and lift heights, the receiver's reaction time and tilt, the
+giver's pause before letting go, action noise on free moves and where each hand goes home to.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from cogail_lerobot.data.episode import Episode
+from cogail_lerobot.envs.handover import MAX_STEPS
+from cogail_lerobot.envs.handover.env import TASK_DESCRIPTION, HandoverEnv
+from cogail_lerobot.envs.handover.state import (
+    ACTION_DIM,
+    ARM_ACTION_DIM,
+    HOME_ORIENTATION,
+    arm_frames,
+    rotation_vectors,
+)
+from cogail_lerobot.envs.handover.task import BASE_Y, HandoverTask, check_role
+from cogail_lerobot.envs.handover.vector import worker_context
+
+TASK = TASK_DESCRIPTION
+POS_SCALE, ROT_SCALE = 0.05, 0.5
+"""Metres and radians of one unit of OSC_POSE delta."""
+
+
+@dataclass(frozen=True)
+class Strategy:
+    """Where the giver offers the hammer: the receiver's grasp point at this world height, this far to
+    the giver's left (negative: its right) of the line between the bases."""
+
+    name: str
+    height: float
+    side: float
+
+
+STRATEGIES = (
+    Strategy("low_left", 0.95, 0.15),
+    Strategy("low_right", 0.95, -0.15),
+    Strategy("high_left", 1.10, 0.15),
+    Strategy("high_right", 1.10, -0.15),
+)
+NUM_STRATEGIES = len(STRATEGIES)
+STRATEGY_NAMES = [s.name for s in STRATEGIES]
+
+HEAD_MARGIN = 0.045
+"""The receiver's grasp point stays this far (m) from the head, its fingers ~3 cm clear of it."""
+BUTT_MARGIN = 0.03
+"""The giver grasps this far from the handle's free end."""
+RECEIVER_TILT = np.deg2rad((15.0, 25.0))
+"""The receiver's hand leans back (fingertips toward the giver) by this much, clearing the giver's hand."""
+
+
+@dataclass(frozen=True)
+class Style:
+    """Everything one episode varies, drawn from its seed before the first step."""
+
+    giver_speed: float
+    receiver_speed: float
+    """Top speed of each hand on free moves, in units of 0.05 m per step."""
+    offset: np.ndarray
+    """(3,) handover point jitter in the giver's frame (m)."""
+    giver_grip: float
+    receiver_grip: float
+    """Extra distance (m) of each grasp point from its end of the handle."""
+    hover: float
+    """Height (m) above its grasp point from which each hand comes down."""
+    lift: float
+    """How far (m) the giver lifts the hammer off the table before carrying it."""
+    reaction: int
+    """Steps the receiver waits after the hammer leaves the table."""
+    tilt: float
+    """How far (rad) the receiver's hand leans back."""
+    release_pause: int
+    """Steps the giver keeps holding once the receiver has the handle."""
+    noise_std: float
+    """Action noise on free moves, in action units."""
+    giver_home: np.ndarray
+    receiver_home: np.ndarray
+    """(3,) where each hand ends up, relative to where it started (the giver) or took the hammer (the
+    receiver, which also pulls back 0.1 m and up 0.05 m)."""
+
+    @classmethod
+    def draw(cls, rng: np.random.Generator) -> Style:
+        return cls(
+            giver_speed=rng.uniform(0.55, 1.0),
+            receiver_speed=rng.uniform(0.55, 1.0),
+            offset=rng.uniform(-0.03, 0.03, 3),
+            giver_grip=rng.uniform(0.0, 0.01),
+            receiver_grip=rng.uniform(0.0, 0.01),
+            hover=rng.uniform(0.06, 0.1),
+            lift=rng.uniform(0.08, 0.14),
+            reaction=int(rng.integers(0, 16)),
+            tilt=rng.uniform(*RECEIVER_TILT),
+            release_pause=int(rng.integers(2, 9)),
+            noise_std=rng.uniform(0.0, 0.08),
+            giver_home=rng.uniform(-0.05, 0.05, 3),
+            receiver_home=rng.uniform(-0.05, 0.05, 3) + (-0.1, 0.0, 0.0),
+        )
+
+
+def _rot_z(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _rot_y(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def _hand_pose(yaw: float, tilt: float = 0.0) -> np.ndarray:
+    """A gripper-down orientation turned by ``yaw`` about the vertical and leaning back by ``tilt``."""
+    return _rot_z(yaw) @ _rot_y(-tilt) @ HOME_ORIENTATION
+
+
+def _half_turn(angle: float) -> float:
+    """The angle folded into [-pi/2, pi/2): a parallel gripper grasps the same way turned by pi."""
+    return (angle + np.pi / 2) % np.pi - np.pi / 2
+
+
+class _View:
+    """What one agent sees of the scene, in its own frame."""
+
+    def __init__(self, task: HandoverTask, arm: int, base_pos: np.ndarray, base_rot: np.ndarray):
+        data = task.sim.data
+        to_local = base_rot.T
+        site = task.eef_site_ids[arm]
+        handle = task.hammer_handle_geom_id
+        self.hand = to_local @ (data.site_xpos[site] - base_pos)
+        self.rotation = to_local @ data.site_xmat[site].reshape(3, 3)
+        self.centre = to_local @ (data.geom_xpos[handle] - base_pos)
+        self.axis = to_local @ data.geom_xmat[handle].reshape(3, 3)[:, 2]
+        """Along the handle toward the head."""
+        self.half_length = task.hammer.handle_length / 2
+        grasps = task.grasps()
+        self.holds_any = bool(grasps[arm, 1])
+        self.partner_holds_handle = bool(grasps[1 - arm, 0])
+        self.partner_holds_any = bool(grasps[1 - arm, 1])
+        self.partner_hand = to_local @ (data.site_xpos[task.eef_site_ids[1 - arm]] - base_pos)
+        self.lifted = task.hammer_height()
+
+    @property
+    def yaw(self) -> float:
+        turn = self.rotation @ HOME_ORIENTATION.T
+        return float(np.arctan2(turn[1, 0], turn[0, 0]))
+
+    def handle_point(self, from_centre: float) -> np.ndarray:
+        return self.centre + from_centre * self.axis
+
+
+class _Script:
+    """A phase machine that turns a view into one arm's action in its own frame."""
+
+    phases: tuple[str, ...] = ()
+
+    def __init__(self, style: Style, speed: float, noise: np.ndarray):
+        self.style, self.speed, self.noise = style, speed, noise
+        self.phase, self.since = self.phases[0], 0
+        self.home: np.ndarray | None = None
+
+    def go(self, phase: str) -> None:
+        self.phase, self.since = phase, 0
+
+    def move(
+        self,
+        view: _View,
+        target: np.ndarray,
+        orientation: np.ndarray,
+        gripper: float,
+        step: int,
+        speed: float | None = None,
+        noisy: bool = False,
+    ) -> np.ndarray:
+        """Proportional steering toward a pose, capped at the agent's speed (in units of 0.05 m/step)."""
+        move = (target - view.hand) * (1.5 / POS_SCALE)
+        cap = self.speed if speed is None else speed
+        norm = np.linalg.norm(move)
+        if norm > cap:
+            move *= cap / norm
+        if noisy:
+            move = move + self.style.noise_std * self.noise[step]
+        turn = rotation_vectors(orientation @ view.rotation.T) / ROT_SCALE
+        return np.concatenate([move, np.clip(turn, -1.0, 1.0), [gripper]])
+
+
+class _Giver(_Script):
+    phases = ("reach", "descend", "close", "lift", "carry", "hold", "release", "up", "home")
+
+    def __init__(self, style: Style, target: np.ndarray, noise: np.ndarray):
+        super().__init__(style, style.giver_speed, noise)
+        self.target = target
+        """Handover point in the giver's frame: where the receiver's grasp point goes."""
+        self.waited = 0
+
+    def act(self, view: _View, step: int) -> np.ndarray:
+        if self.home is None:
+            self.home = view.hand + self.style.giver_home
+        s = self.style
+        self.since += 1
+        grasp = view.handle_point(-view.half_length + BUTT_MARGIN + s.giver_grip)
+        offered = view.handle_point(view.half_length - HEAD_MARGIN - s.receiver_grip)
+        handle_yaw = float(np.arctan2(view.axis[1], view.axis[0]))
+        phase = self.phase
+        if phase == "reach":
+            self.grasp_yaw = _half_turn(handle_yaw)
+            target = grasp + (0.0, 0.0, s.hover)
+            aligned = abs(_half_turn(view.yaw - self.grasp_yaw)) < 0.08
+            if (_near(view.hand, target, 0.02) and aligned) or self.since > 80:
+                self.go("descend")
+            return self.move(view, target, _hand_pose(self.grasp_yaw), -1.0, step, noisy=True)
+        if phase == "descend":
+            target = grasp - (0.0, 0.0, 0.005)
+            if _near(view.hand, target, 0.012) or self.since > 40:
+                self.go("close")
+            return self.move(view, target, _hand_pose(self.grasp_yaw), -1.0, step)
+        if phase == "close":
+            if self.since > 10:
+                self.lift_to = view.hand + (0.0, 0.0, s.lift)
+                self.go("lift")
+            return self.move(view, grasp, _hand_pose(self.grasp_yaw), 1.0, step)
+        if phase == "lift":
+            if _near(view.hand, self.lift_to, 0.03) or self.since > 40:
+                self.go("carry")
+            return self.move(view, self.lift_to, _hand_pose(self.grasp_yaw), 1.0, step)
+        if phase in ("carry", "hold"):
+            # Turn the handle toward the receiver and bring the offered point onto the handover point.
+            target = view.hand + (self.target - offered)
+            pose = _hand_pose(view.yaw - handle_yaw)
+            if phase == "carry":
+                if (_near(offered, self.target, 0.02) and abs(handle_yaw) < 0.08) or self.since > 80:
+                    self.go("hold")
+                return self.move(view, target, pose, 1.0, step, noisy=True)
+            self.waited = self.waited + 1 if view.partner_holds_handle else 0
+            if self.waited > s.release_pause:
+                self.release_at = view.hand.copy()
+                self.release_yaw = view.yaw
+                self.go("release")
+            return self.move(view, target, pose, 1.0, step)
+        if phase == "release":
+            if self.since > 6 and not view.holds_any:
+                self.up_to = self.release_at + (0.0, 0.0, 0.09)
+                self.go("up")
+            return self.move(view, self.release_at, _hand_pose(self.release_yaw), -1.0, step)
+        if phase == "up":
+            # Slowly: a fast start swings the open fingers along the handle.
+            if _near(view.hand, self.up_to, 0.03):
+                self.go("home")
+            return self.move(view, self.up_to, _hand_pose(self.release_yaw), -1.0, step, speed=0.4)
+        return self.move(view, self.home, _hand_pose(0.0), -1.0, step, noisy=True)
+
+
+class _Receiver(_Script):
+    phases = ("wait", "reach", "track", "descend", "close", "take", "pull")
+
+    def __init__(self, style: Style, target: np.ndarray, noise: np.ndarray):
+        super().__init__(style, style.receiver_speed, noise)
+        self.target = target
+        """Handover point in the receiver's frame."""
+        self.waited = 0
+        self.last_centre: np.ndarray | None = None
+        self.steady = 0
+
+    def act(self, view: _View, step: int) -> np.ndarray:
+        if self.home is None:
+            self.home = view.hand.copy()
+        s = self.style
+        self.since += 1
+        grasp = view.handle_point(view.half_length - HEAD_MARGIN - s.receiver_grip)
+        pose = _hand_pose(_half_turn(float(np.arctan2(view.axis[1], view.axis[0]))), s.tilt)
+        ready = np.array((-0.05, 0.0, s.hover))
+        moved = 0.0 if self.last_centre is None else float(np.linalg.norm(view.centre - self.last_centre))
+        self.last_centre = view.centre
+        self.steady = self.steady + 1 if moved < 0.004 else 0
+        phase = self.phase
+        if phase == "wait":
+            if view.lifted > 0.04:
+                self.waited += 1
+            if self.waited > s.reaction:
+                self.go("reach")
+            return self.move(view, self.home, _hand_pose(0.0), -1.0, step)
+        if phase == "reach":
+            # Reach out to where the hammer will be, then follow it once it comes close.
+            if _near(grasp, self.target, 0.1):
+                self.go("track")
+            return self.move(view, self.target + ready, _hand_pose(0.0, s.tilt), -1.0, step, noisy=True)
+        if phase == "track":
+            target = grasp + ready
+            if (_near(view.hand, target, 0.025) and self.steady >= 3) or self.since > 60:
+                self.go("descend")
+            return self.move(view, target, pose, -1.0, step)
+        if phase == "descend":
+            if _near(view.hand, grasp, 0.012) or self.since > 30:
+                self.go("close")
+            return self.move(view, grasp, pose, -1.0, step)
+        if phase == "close":
+            if self.since > 10:
+                self.take_at = view.hand.copy()
+                self.go("take")
+            return self.move(view, grasp, pose, 1.0, step)
+        if phase == "take":
+            # Hold still until the giver has let go and lifted its hand clear of the handle.
+            if not view.partner_holds_any and view.partner_hand[2] > view.centre[2] + 0.05:
+                self.go("pull")
+            return self.move(view, self.take_at, pose, 1.0, step)
+        pull_to = self.take_at + s.receiver_home + (0.0, 0.0, 0.05)
+        return self.move(view, pull_to, pose, 1.0, step, speed=0.5 * self.speed)
+
+
+def _near(a: np.ndarray, b: np.ndarray, tolerance: float) -> bool:
+    return float(np.linalg.norm(a - b)) < tolerance
+
+
+class ScriptedPair:
+    """The scripted giver and receiver of one episode, producing joint 14-D world-frame actions."""
+
+    def __init__(self, task: HandoverTask, strategy: int, style: Style, noise: np.ndarray):
+        plan = STRATEGIES[strategy]
+        self.task = task
+        self.base_pos, self.base_rot = arm_frames(task)
+        giver_base_z = self.base_pos[task.giver][2]
+        # The offered point goes past the middle by half the gap between the two grasps, so that both
+        # hands reach equally far.
+        gap = task.hammer.handle_length - HEAD_MARGIN - BUTT_MARGIN - style.giver_grip - style.receiver_grip
+        target = np.array((BASE_Y + gap / 2, plan.side, plan.height - giver_base_z)) + style.offset
+        # The receiver's frame is the giver's turned by half a turn about the vertical, 2 * BASE_Y away.
+        receiver_target = np.array((2 * BASE_Y - target[0], -target[1], target[2]))
+        self.giver = _Giver(style, target, noise[:, 0])
+        self.receiver = _Receiver(style, receiver_target, noise[:, 1])
+
+    def act(self, step: int) -> np.ndarray:
+        task = self.task
+        action = np.empty(ACTION_DIM)
+        for arm, script in ((task.giver, self.giver), (task.receiver, self.receiver)):
+            rotation = self.base_rot[arm]
+            local = script.act(_View(task, arm, self.base_pos[arm], rotation), step)
+            part = action[arm * ARM_ACTION_DIM : (arm + 1) * ARM_ACTION_DIM]
+            part[0:3] = rotation @ local[0:3]
+            part[3:6] = rotation @ local[3:6]
+            part[6] = local[6]
+        return np.clip(action, -1.0, 1.0)
+
+
+def play(env: HandoverEnv, strategy: int, role: int, seed: int, max_steps: int = MAX_STEPS) -> Episode:
+    """One scripted episode in ``env``; the scene and the variation both come from ``seed``."""
+    style_rng, noise_rng = np.random.default_rng(seed).spawn(2)
+    style = Style.draw(style_rng)
+    noise = noise_rng.standard_normal((max_steps, 2, 3))
+    obs, _ = env.reset(seed=seed, options={"role": role})
+    pair = ScriptedPair(env.sim, strategy, style, noise)
+    states = np.empty((max_steps, len(obs["agent_pos"])), np.float32)
+    actions = np.empty((max_steps, ACTION_DIM), np.float32)
+    success, failure, length = False, "timeout", max_steps
+    for step in range(max_steps):
+        states[step] = obs["agent_pos"]
+        actions[step] = pair.act(step)
+        obs, _, terminated, _, info = env.step(actions[step])
+        if terminated:
+            success, failure, length = info["is_success"], info["failure"], step + 1
+            break
+    return Episode(
+        states=states[:length].copy(),
+        actions=actions[:length].copy(),
+        success=bool(success),
+        strategy=int(strategy),
+        role=int(role),
+        task=TASK,
+        source_id=int(seed),
+        extra={"failure": None if success else failure},
+    )
+
+
+def demonstrate(
+    strategies: Sequence[int],
+    roles: Sequence[int],
+    seeds: Sequence[int],
+    max_steps: int = MAX_STEPS,
+    workers: int | None = 1,
+    progress: bool = False,
+) -> list[Episode]:
+    """Play one scripted episode per (strategy, role, seed); the same triple always gives the same episode.
+
+    ``workers`` > 1 spreads the episodes over that many processes (``None``: one per core); failed
+    episodes are returned too, with ``success=False`` and ``extra["failure"]`` in ``{"dropped",
+    "unstable", "timeout"}``.
+    """
+    strategies, roles, seeds = _check_requests(strategies, roles, seeds, max_steps)
+    jobs = list(zip(strategies, roles, seeds, strict=True))
+    workers = min(len(jobs), (os.cpu_count() or 1) if workers is None else workers)
+    if not jobs:
+        return []
+    bar = tqdm(total=len(jobs), desc="handover demonstrations", unit="episode", disable=not progress)
+    with bar:
+        if workers <= 1:
+            env = HandoverEnv()
+            try:
+                episodes = []
+                for strategy, role, seed in jobs:
+                    episodes.append(play(env, strategy, role, seed, max_steps))
+                    bar.update()
+                return episodes
+            finally:
+                env.close()
+        with ProcessPoolExecutor(
+            max_workers=workers, mp_context=worker_context(__name__), initializer=_start_worker
+        ) as pool:
+            futures = [pool.submit(_play_in_worker, *job, max_steps) for job in jobs]
+            for future in futures:
+                future.add_done_callback(lambda _: bar.update())
+            return [future.result() for future in futures]
+
+
+def _check_requests(strategies, roles, seeds, max_steps) -> tuple[list[int], list[int], list[int]]:
+    if not len(strategies) == len(roles) == len(seeds):
+        raise ValueError(
+            f"Got {len(strategies)} strategies, {len(roles)} roles and {len(seeds)} seeds; pass one of each "
+            "per episode."
+        )
+    bad = sorted({s for s in strategies if not (isinstance(s, int | np.integer) and 0 <= s < NUM_STRATEGIES)})
+    if bad:
+        raise ValueError(
+            f"Unknown handover strategies {bad}; use labels 0-{NUM_STRATEGIES - 1} "
+            f"({', '.join(STRATEGY_NAMES)})."
+        )
+    if max_steps < 1:
+        raise ValueError(f"max_steps must be at least 1, got {max_steps}.")
+    return [int(s) for s in strategies], [check_role(r) for r in roles], [int(s) for s in seeds]
+
+
+_worker_env: HandoverEnv | None = None
+
+
+def _start_worker() -> None:
+    global _worker_env
+    _worker_env = HandoverEnv()
+
+
+def _play_in_worker(strategy: int, role: int, seed: int, max_steps: int) -> Episode:
+    return play(_worker_env, strategy, role, seed, max_steps)

@@ -1,0 +1,157 @@
+import numpy as np
+import pytest
+import yaml
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+from lerobot.utils.constants import OBS_STATE
+
+from cogail_lerobot.data import recipes
+from cogail_lerobot.data.commands import main
+from cogail_lerobot.data.episode import Episode
+from cogail_lerobot.data.recipes import build_dataset, load_recipe, summarize
+from cogail_lerobot.data.writer import load_metadata
+from cogail_lerobot.envs.handover.state import ACTION_DIM, STATE_DIM, STATE_NAMES
+from cogail_lerobot.experts import handover
+from cogail_lerobot.experts.handover import NUM_STRATEGIES, STRATEGIES, demonstrate
+
+COLUMN = {name: i for i, name in enumerate(STATE_NAMES)}
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (([4], [0], [0]), r"Unknown handover strategies \[4\]; use labels 0-3 \(low_left"),
+        (([-1], [0], [0]), r"Unknown handover strategies \[-1\]"),
+        (([0], [2], [0]), "Unknown role 2"),
+        (([0, 1], [0], [0, 1]), "2 strategies, 1 roles and 2 seeds"),
+    ],
+)
+def test_bad_requests_are_clear_errors(args, message):
+    with pytest.raises(ValueError, match=message):
+        demonstrate(*args)
+
+
+def test_max_steps_must_be_positive():
+    with pytest.raises(ValueError, match="max_steps"):
+        demonstrate([0], [0], [0], max_steps=0)
+
+
+def test_episodes_carry_their_labels_and_repeat_from_their_seed():
+    first, other = demonstrate([3, 3], [1, 1], [7, 8], max_steps=25)
+    again = demonstrate([3], [1], [7], max_steps=25)[0]
+    assert (first.strategy, first.role, first.source_id, len(first)) == (3, 1, 7, 25)
+    assert first.states.shape == (25, STATE_DIM) and first.actions.shape == (25, ACTION_DIM)
+    # Cut off long before the handover: a failed demonstration, and the demonstrator says why.
+    assert not first.success and first.extra == {"failure": "timeout"}
+    np.testing.assert_array_equal(first.states, again.states)
+    np.testing.assert_array_equal(first.actions, again.actions)
+    assert np.abs(first.actions - other.actions).max() > 0.05
+    # In role 1 the robot gives: its arm moves toward the hammer, the human's waits.
+    assert np.abs(first.actions[:, 7:10]).mean() > 2 * np.abs(first.actions[:, 0:3]).mean()
+
+
+def test_default_recipe_follows_the_original_handover_data():
+    recipe = load_recipe("handover")
+    assert (recipe.source, recipe.fps, recipe.roles) == ("handover_scripted", 20, [0, 1])
+    per_split = {split: len(recipe.roles) * sum(counts) for split, counts in recipe.episodes.items()}
+    assert per_split == {"train": 150, "heldout": 66}
+
+
+@pytest.mark.parametrize(
+    ("fields", "message"),
+    [
+        ({"roles": []}, "roles must list distinct roles"),
+        ({"roles": [0, 2]}, "roles must list distinct roles"),
+        ({"roles": [1, 1]}, "roles must list distinct roles"),
+        ({"roles": [0, 1], "episodes": {"train": [1, 1]}}, "must list 4 non-negative counts"),
+        ({"roles": [0, 1], "fps": 10}, "fps must be 20"),
+    ],
+)
+def test_bad_handover_recipes_are_named(tmp_path, fields, message):
+    raw = {
+        "name": "bad",
+        "repo_id": "x/bad",
+        "source": "handover_scripted",
+        "fps": 20,
+        "episodes": {"train": [1, 0, 0, 0]},
+    }
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump({**raw, **fields}))
+    with pytest.raises(ValueError, match=message):
+        load_recipe(path)
+
+
+def test_roles_belong_to_handover_recipes_only(tmp_path):
+    path = tmp_path / "fetch.yaml"
+    fetch = {"name": "f", "repo_id": "x/f", "source": "scripted", "episodes": {"train": [1, 1, 1, 1]}}
+    path.write_text(yaml.safe_dump({**fetch, "roles": [0, 1]}))
+    with pytest.raises(ValueError, match="'roles' applies to handover_scripted recipes only"):
+        load_recipe(path)
+
+
+def _fake_episode(strategy: int, role: int, seed: int, success: bool) -> Episode:
+    rng = np.random.default_rng(seed)
+    return Episode(
+        states=rng.normal(size=(6, STATE_DIM)).astype(np.float32),
+        actions=rng.uniform(-1, 1, (6, ACTION_DIM)).astype(np.float32),
+        success=success,
+        strategy=strategy,
+        role=role,
+        task=handover.TASK,
+        source_id=seed,
+        extra={"failure": None if success else "dropped"},
+    )
+
+
+def test_recipe_plays_every_count_in_every_role_and_replaces_failures(tmp_path, monkeypatch):
+    failing_seed = recipes.SEED_BLOCK + 1  # the second held-out seed of a seed-0 recipe
+    calls = []
+
+    def fake_demonstrate(strategies, roles, seeds, max_steps, workers, progress):
+        calls.append(len(seeds))
+        return [
+            _fake_episode(s, r, seed, seed != failing_seed)
+            for s, r, seed in zip(strategies, roles, seeds, strict=True)
+        ]
+
+    monkeypatch.setattr(handover, "demonstrate", fake_demonstrate)
+    root = tmp_path / "tiny"
+    dataset = build_dataset(load_recipe("handover_tiny"), root=root, progress=False)
+    meta = load_metadata(root)
+    records = meta["episodes"]
+    assert [(r["role"], r["strategy"]) for r in records] == [(0, 0), (1, 0), (0, 3), (1, 3)]
+    assert meta["cogail_split"] == {"train": [0, 1], "heldout": [2, 3]}
+    assert calls == [4, 1]
+    assert meta["provenance"]["dropped"] == {"train": [[0] * 4, [0] * 4], "heldout": [[0] * 4, [0, 0, 0, 1]]}
+    assert meta["provenance"]["failures"] == {"dropped": 1}
+    assert failing_seed not in {r["source_id"] for r in records}
+    assert dataset.meta.features[OBS_STATE]["names"] == STATE_NAMES
+    assert dataset.meta.robot_type == "cogail_handover_panda" and dataset.meta.fps == 20
+    summary = summarize(root)
+    assert "heldout 1" in summary and "by cause: dropped 1" in summary
+
+
+@pytest.mark.slow
+def test_every_strategy_hands_over_in_both_roles():
+    jobs = [(s, r, seed) for s in range(NUM_STRATEGIES) for r in (0, 1) for seed in (21, 22)]
+    episodes = demonstrate(*zip(*jobs, strict=True), workers=2)
+    assert [e.extra["failure"] for e in episodes if not e.success] == []
+    # Strategies are where the receiver takes the handle: its hand at the end, in the receiver's frame.
+    for episode in episodes:
+        receiver = "robot" if episode.role == 0 else "human"
+        plan = STRATEGIES[episode.strategy]
+        hand = episode.states[-1, [COLUMN[f"{receiver}_hand_{a}"] for a in "yz"]]
+        assert np.sign(hand[0]) == -np.sign(plan.side)  # the giver's left is the receiver's right
+        assert (hand[1] > 0.14) == (plan.height > 1.0)
+
+
+@pytest.mark.slow
+def test_cogail_dataset_build_handover_tiny(tmp_path, capsys):
+    root = tmp_path / "handover_tiny"
+    assert main(["build", "handover_tiny", "--root", str(root), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "cogail/handover_tiny" in out and "dropped and replaced by the next seed" in out
+    dataset = LeRobotDataset("cogail/handover_tiny", root=root)
+    assert dataset.num_episodes == 4
+    frame = dataset[0]
+    assert frame[OBS_STATE].shape == (STATE_DIM,) and frame["role_label"].item() == 0
+    assert all(r["success"] for r in load_metadata(root)["episodes"])
