@@ -29,7 +29,7 @@ from cogail_lerobot.viz.recording import (
     log_series,
     open_recording,
 )
-from cogail_lerobot.viz.scenes import Scene, scene_for_state
+from cogail_lerobot.viz.scenes import LabelledScene, Scene, scene_for_state
 
 REQUIRED_FEATURES = (OBS_STATE, ACTION, STRATEGY_LABEL, ROLE_LABEL)
 """What the dataset view draws: the scene reads the state, the plots the actions and both labels."""
@@ -162,6 +162,8 @@ def log_episode(
     times = frame_times(episode.frame_index, episode.timestamp)
     scene.log_static(rec, f"{prefix}/{SCENE}")
     scene.log_frames(rec, f"{prefix}/{SCENE}", times, episode.states)
+    if isinstance(scene, LabelledScene):
+        scene.log_labels(rec, f"{prefix}/{SCENE}", int(episode.strategy[0]), int(episode.role[0]))
     log_series(rec, f"{prefix}/{ACTION_GROUP}", times, episode.actions, action_names)
     labels = np.stack([episode.strategy, episode.role], axis=1)
     log_series(rec, f"{prefix}/{LABEL_GROUP}", times, labels, ["strategy", "role"])

@@ -9,7 +9,7 @@ a new task (the robosuite handover's 3D view) plugs in by adding its scene to ``
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 import rerun as rr
@@ -17,6 +17,7 @@ import rerun.blueprint as rrb
 from lerobot.utils.constants import OBS_STATE
 
 from cogail_lerobot.viz.scene_fetch import FetchQuestScene
+from cogail_lerobot.viz.scene_handover import HandoverScene
 
 
 class Scene(Protocol):
@@ -37,7 +38,16 @@ class Scene(Protocol):
         """The view that shows the scene logged under ``path``."""
 
 
-SCENES: dict[str, Scene] = {"fetch_quest": FetchQuestScene()}
+@runtime_checkable
+class LabelledScene(Scene, Protocol):
+    """A scene that also draws what an episode's labels fix but its state does not (the handover's table
+    side and handover point)."""
+
+    def log_labels(self, rec: rr.RecordingStream, path: str, strategy: int, role: int) -> None:
+        """What the episode's strategy and role place in the scene, once per episode."""
+
+
+SCENES: dict[str, Scene] = {"fetch_quest": FetchQuestScene(), "handover": HandoverScene()}
 
 
 def scene_for_state(state_names: Sequence[str] | None, where: str) -> Scene:

@@ -39,6 +39,8 @@ TABLE_CENTRE_Y = 0.45
 """The table's centre is this far from the middle of the scene, toward the giver."""
 BASE_Y = 0.81
 """The arms' bases stand this far from the middle, facing each other (robosuite's "opposed" layout)."""
+BASE_Z = 0.912
+"""Height of the arms' bases (the top of robosuite's Panda mount), for drawing the scene without a sim."""
 JOINT_NOISE = 0.02
 """Standard deviation (rad) of the initial joint angles around the Panda's home pose."""
 HAMMER_SIZES = {"handle_length": (0.15, 0.25), "handle_radius": (0.015, 0.02)}
