@@ -2,6 +2,7 @@
 
     cogail viz dataset --dataset.root=DIR [--episode N ... | --split NAME]
     cogail viz rollout --policy.path=CKPT [--partner self|replay|scripted] [--episodes N] [--dataset.root=DIR]
+                       [--env fetch_quest|handover] [--role 0|1] [--max_steps N]
     cogail viz latent  --policy.path=CKPT --dataset.root=DIR [--split heldout]
 
 Each writes an .rrd file by default (``--save FILE.rrd``, or a default name in ``--output-dir``, the
@@ -24,8 +25,8 @@ if TYPE_CHECKING:
     from cogail_lerobot.viz.recording import Output
 
 EXIT_BAD_INPUT = 2
-ROLLOUT_ENVS = ("fetch_quest",)
-"""Environments rollouts can run in; the robosuite handover joins once its scene and simulator exist."""
+ROLLOUT_ENVS = ("fetch_quest", "handover")
+"""Environments rollouts can run in; the handover plays self-play only."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -68,6 +69,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="who plays the human (default: self)",
     )
     rollout.add_argument("--episodes", type=int, default=4, help="number of episodes (default: 4)")
+    rollout.add_argument(
+        "--role",
+        type=int,
+        choices=(0, 1),
+        help="handover only: who gives, 0 the human or 1 the robot (default: 0)",
+    )
+    rollout.add_argument("--max_steps", type=int, default=300, help="episode step cap (default: %(default)s)")
     rollout.add_argument("--seed", type=int, default=0, help="seed of the self-play codes z (default: 0)")
     _add_dataset(rollout, required=False)
     rollout.add_argument(
@@ -165,7 +173,6 @@ def _run(args: argparse.Namespace) -> str:
 
 
 def _rollout(args: argparse.Namespace, policy, root: Path | None) -> str:
-    from cogail_lerobot.envs.fetch_quest.gym_env import FPS
     from cogail_lerobot.viz.rollout import (
         check_policy,
         find_discriminator,
@@ -174,10 +181,13 @@ def _rollout(args: argparse.Namespace, policy, root: Path | None) -> str:
         run_rollouts,
     )
 
-    policy = check_policy(policy, str(args.policy_path))
+    if args.role is not None and args.env != "handover":
+        raise ValueError(f"--role picks the handover's giver; --env {args.env} has no roles. Drop --role.")
+    policy = check_policy(policy, str(args.policy_path), args.env)
     config = policy.config
-    demos, demo_indices, fps = None, None, FPS
-    if args.partner == "replay":
+    # fps None: the env's own control rate, unless a replayed dataset says otherwise.
+    demos, demo_indices, fps = None, None, None
+    if args.partner == "replay" and args.env != "handover":
         if root is None:
             raise ValueError("--partner replay replays a dataset's demos: pass --dataset.root=DIR.")
         dataset, frames = _split_episodes(root, args.split)
@@ -189,17 +199,29 @@ def _rollout(args: argparse.Namespace, policy, root: Path | None) -> str:
         disc = load_discriminator(disc_path, config.history * config.state_dim, config.action_dim)
         disc.to(policy.model.log_std.device)
     episodes = run_rollouts(
-        policy, args.partner, args.episodes, demos, demo_indices, seed=args.seed, discriminator=disc
+        policy,
+        args.partner,
+        args.episodes,
+        demos,
+        demo_indices,
+        seed=args.seed,
+        discriminator=disc,
+        max_steps=args.max_steps,
+        env=args.env,
+        role=args.role or 0,
     )
-    output, path = _output(args, f"rollout_{config.type}_{args.partner}.rrd")
+    env_tag = "" if args.env == "fetch_quest" else f"{args.env}_"
+    output, path = _output(args, f"rollout_{env_tag}{config.type}_{args.partner}.rrd")
     describe = {
         "policy": args.policy_path,
         "policy type": config.type,
         "partner": args.partner,
         "discriminator": disc_path or "none found: reward not logged (pass --discriminator PATH)",
     }
-    app_id = f"cogail_viz/rollout/{config.type}/{args.partner}"
-    record_rollouts(episodes, output, app_id, describe, fps)
+    if args.env != "fetch_quest":
+        describe["env"] = args.env
+    app_id = f"cogail_viz/rollout/{env_tag}{config.type}/{args.partner}"
+    record_rollouts(episodes, output, app_id, describe, fps, args.env)
     wins = sum(e.success for e in episodes)
     return _done(f"{len(episodes)} rollout(s) with partner {args.partner}, {wins} successful", path)
 
