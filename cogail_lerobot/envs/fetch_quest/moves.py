@@ -24,7 +24,7 @@ N_DELTAS = 2 * MAX_DELTA + 1
 
 def door_code(door_open: np.ndarray) -> np.ndarray:
     """Index of a door state: bit i set while door i is open."""
-    return door_open[0].astype(np.intp) + 2 * door_open[1].astype(np.intp)
+    return door_open[0].astype(np.int32) + 2 * door_open[1].astype(np.int32)
 
 
 class _BlockGrid:
@@ -121,7 +121,7 @@ class MoveTable:
         n_pos = self.hi - self.lo + 1
         n_doors = 2 ** len(level.doors)
         self.shape = (n_doors, n_pos, n_pos, N_DELTAS, N_DELTAS)
-        self.strides = np.array([int(np.prod(self.shape[i + 1 :])) for i in range(5)], dtype=np.intp)
+        self.strides = np.array([int(np.prod(self.shape[i + 1 :])) for i in range(5)], dtype=np.int32)
         self._offset = -self.lo * (self.strides[1] + self.strides[2]) + MAX_DELTA * (
             self.strides[3] + self.strides[4]
         )
@@ -154,14 +154,14 @@ class MoveTable:
         same shape, all in tenths (deltas may be integral floats), against door states ``doors`` (N,);
         returns (agent, col/row, N)."""
         s = self.strides
-        flat = (deltas[:, 0] * s[3] + deltas[:, 1]).astype(np.intp)  # s[4] == 1
+        flat = (deltas[:, 0] * s[3] + deltas[:, 1]).astype(np.int32)  # s[4] == 1
         flat += positions[:, 0] * s[1]
         flat += positions[:, 1] * s[2]
         flat += doors * s[0] + self._offset
         # Each (dcol, drow) int8 pair is fetched as one int16 with ``take`` (far faster than fancy
         # indexing), then split back into its two int8 halves.
         pairs = self._packed.take(flat).view(np.int8).reshape(*flat.shape, 2)
-        return np.ascontiguousarray(pairs.transpose(0, 2, 1), dtype=np.intp)
+        return np.ascontiguousarray(pairs.transpose(0, 2, 1), dtype=np.int32)
 
 
 def _cache_path(level: Level) -> Path:

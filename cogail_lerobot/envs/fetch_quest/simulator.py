@@ -58,17 +58,17 @@ class FetchQuestSim:
         self._zone_origin = self.table.lo * (self._zones.shape[1] + 1)
         n = num_envs
         # One (8, N) array in the state's order: human, robot, D1, D0 (col, row each).
-        self._pos = np.empty((8, n), dtype=np.intp)
+        self._pos = np.empty((8, n), dtype=np.int32)
         self.agents = self._pos[0:4].reshape(2, 2, n)
         """(agent, col/row, N) positions in tenths; agent 0 is the human. A view of the state array."""
         self.diamonds = self._pos[4:8].reshape(2, 2, n)[::-1]
         """(diamond, col/row, N) positions in tenths; diamond 0 is D0 at (8, 2). A view."""
         self.door_open = np.empty((2, n), dtype=bool)
-        self.held = np.empty((2, n), dtype=np.intp)
+        self.held = np.empty((2, n), dtype=np.int32)
         """(agent, N) index of the diamond each agent holds, -1 for none."""
         self.steps = np.empty(n, dtype=np.int64)
-        self._start = np.array([*level.human_start, *level.robot_start], dtype=np.intp)
-        self._diamond_home = level.diamonds.astype(np.intp)
+        self._start = np.array([*level.human_start, *level.robot_start], dtype=np.int32)
+        self._diamond_home = level.diamonds.astype(np.int32)
         self._diamond_ids = np.arange(len(level.diamonds))[:, None]
         self.reset()
 
@@ -133,9 +133,9 @@ class FetchQuestSim:
         # to a huge number when gap < -r); the first diamond in the level's order (D0) wins.
         gap = self.agents[:, None] - self._pos[4:8].reshape(1, 2, 2, -1)  # (agent, D1/D0, col/row, N)
         gap += _PICK_TENTHS
-        close = gap.view(np.uintp) <= 2 * _PICK_TENTHS
-        near = close[:, :, 0] & close[:, :, 1]
-        self.held[:] = np.where(near[:, 1], 0, np.where(near[:, 0], 1, -1))
+        close = gap.view(np.uint32) <= 2 * _PICK_TENTHS
+        near = (close[:, :, 0] & close[:, :, 1]).view(np.uint8)
+        self.held[:] = _HELD_OF_NEAR.take(near[:, 0] + (near[:, 1] << 1))
 
     def _success(self) -> np.ndarray:
         on_flags = (self._agent_zones[0] & self._agent_zones[1] & _ON_FLAG).astype(bool)
@@ -146,6 +146,8 @@ class FetchQuestSim:
 
 
 _ON_BUTTON0, _ON_BUTTON1, _ON_FLAG = 1, 2, 4
+_HELD_OF_NEAR = np.array([-1, 1, 0, 0], dtype=np.int32)
+"""Held diamond by (near D1) + 2 (near D0): D0, first in the level's order, wins when both are near."""
 
 # State entry of every position in tenths, computed once as the original does — float(col) / 10.0 with
 # col = tenths / 10 as a float64, then float32 — so a state costs one lookup. Agents stay inside the
