@@ -18,32 +18,17 @@ from cogail_lerobot.envs.handover.state import ACTION_NAMES as HANDOVER_ACTION_N
 from cogail_lerobot.envs.handover.state import STATE_DIM as HANDOVER_STATE_DIM
 
 _NAMESPACE, _TASK = GYM_ID.split("/")
-_HANDOVER_NAMESPACE, _HANDOVER_TASK = HANDOVER_GYM_ID.split("/")
+_HANDOVER_TASK = HANDOVER_GYM_ID.removeprefix(f"{_NAMESPACE}/")  # both envs live in the cogail namespace
 
 
-@EnvConfig.register_subclass("cogail_fetch")
 @dataclass
-class FetchQuestEnvConfig(EnvConfig):
-    """Co-GAIL's 2D-Fetch-Quest (``cogail/FetchQuest-v0``): joint 4-D action, 10-D state, 300-step cap.
+class _CogailEnvConfig(EnvConfig):
+    """What the project's env configs share: validation, the package that registers the gym ids, and
+    gym kwargs for the step cap and rendering. Subclasses set ``task``, ``fps``, ``episode_length`` and
+    the features."""
 
-    Args:
-        task: gymnasium env name inside the ``cogail`` namespace.
-        fps: playback rate of rendered rollouts (eval videos).
-        episode_length: step cap applied by gymnasium's ``TimeLimit``; the original game's is 300.
-        render_mode: ``"rgb_array"`` for eval videos, or ``None`` to never draw.
-    """
-
-    task: str | None = _TASK
-    fps: int = FPS
-    episode_length: int = MAX_STEPS
+    episode_length: int = 300
     render_mode: str | None = "rgb_array"
-    features: dict[str, PolicyFeature] = field(
-        default_factory=lambda: {
-            ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(len(ACTION_NAMES),)),
-            "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(STATE_DIM,)),
-        }
-    )
-    features_map: dict[str, str] = field(default_factory=lambda: {ACTION: ACTION, "agent_pos": OBS_STATE})
 
     def __post_init__(self):
         if self.episode_length < 1:
@@ -67,9 +52,33 @@ class FetchQuestEnvConfig(EnvConfig):
         return {"render_mode": self.render_mode, "max_episode_steps": self.episode_length}
 
 
+@EnvConfig.register_subclass("cogail_fetch")
+@dataclass
+class FetchQuestEnvConfig(_CogailEnvConfig):
+    """Co-GAIL's 2D-Fetch-Quest (``cogail/FetchQuest-v0``): joint 4-D action, 10-D state, 300-step cap.
+
+    Args:
+        task: gymnasium env name inside the ``cogail`` namespace.
+        fps: playback rate of rendered rollouts (eval videos).
+        episode_length: step cap applied by gymnasium's ``TimeLimit``; the original game's is 300.
+        render_mode: ``"rgb_array"`` for eval videos, or ``None`` to never draw.
+    """
+
+    task: str | None = _TASK
+    fps: int = FPS
+    episode_length: int = MAX_STEPS
+    features: dict[str, PolicyFeature] = field(
+        default_factory=lambda: {
+            ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(len(ACTION_NAMES),)),
+            "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(STATE_DIM,)),
+        }
+    )
+    features_map: dict[str, str] = field(default_factory=lambda: {ACTION: ACTION, "agent_pos": OBS_STATE})
+
+
 @EnvConfig.register_subclass("cogail_handover")
 @dataclass
-class HandoverEnvConfig(EnvConfig):
+class HandoverEnvConfig(_CogailEnvConfig):
     """robosuite two-arm handover (``cogail/Handover-v0``): joint 14-D action, 28-D state, 300-step cap.
 
     Args:
@@ -86,7 +95,6 @@ class HandoverEnvConfig(EnvConfig):
     episode_length: int = HANDOVER_MAX_STEPS
     role: int | None = 0
     hard_reset: bool = True
-    render_mode: str | None = "rgb_array"
     features: dict[str, PolicyFeature] = field(
         default_factory=lambda: {
             ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(len(HANDOVER_ACTION_NAMES),)),
@@ -96,30 +104,12 @@ class HandoverEnvConfig(EnvConfig):
     features_map: dict[str, str] = field(default_factory=lambda: {ACTION: ACTION, "agent_pos": OBS_STATE})
 
     def __post_init__(self):
-        if self.episode_length < 1:
-            raise ValueError(f"episode_length must be at least 1 step, got {self.episode_length}.")
-        if self.fps <= 0:
-            raise ValueError(f"fps must be positive, got {self.fps}.")
+        super().__post_init__()
         if self.role not in (None, 0, 1):
             raise ValueError(
                 f"role must be 0 (the human gives), 1 (the robot gives) or null, got {self.role!r}."
             )
-        if self.render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode must be 'rgb_array' or null, got {self.render_mode!r}.")
-
-    @property
-    def package_name(self) -> str:
-        return "cogail_lerobot.envs"
-
-    @property
-    def gym_id(self) -> str:
-        return f"{_HANDOVER_NAMESPACE}/{self.task}"
 
     @property
     def gym_kwargs(self) -> dict:
-        return {
-            "render_mode": self.render_mode,
-            "max_episode_steps": self.episode_length,
-            "role": self.role,
-            "hard_reset": self.hard_reset,
-        }
+        return {**super().gym_kwargs, "role": self.role, "hard_reset": self.hard_reset}
