@@ -24,7 +24,6 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from lerobot.configs.types import FeatureType, NormalizationMode
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.optim import AdamConfig, OptimizerConfig
 from lerobot.policies.factory import make_policy, make_pre_post_processors
@@ -321,7 +320,7 @@ def _train(cfg: GailTrainConfig) -> TrainResult:
     split = _dataset_split(dataset)
 
     policy = make_policy(cfg.policy, ds_meta=dataset.meta)
-    _check_policy_units(policy)
+    policy.config.check_raw_units(f"The {policy.config.type} policy")
     preprocessor, postprocessor = _make_processors(cfg, dataset)
     history, device = policy.config.history, policy.model.log_std.device
     expert = load_expert_data(dataset, split["train"], history, needs_labels).to(device)
@@ -496,19 +495,6 @@ def _dataset_split(dataset: LeRobotDataset) -> dict[str, list[int]]:
     if not split.get("train"):
         raise ValueError(f"Dataset {dataset.repo_id!r} at {dataset.root} has no episodes in its train split.")
     return split
-
-
-def _check_policy_units(policy: CogailPolicy) -> None:
-    """Rollouts feed raw simulator states to the networks, so the policy must not normalise them."""
-    mapping = policy.config.normalization_mapping
-    for kind in (FeatureType.STATE, FeatureType.ACTION):
-        mode = mapping.get(kind.value, mapping.get(kind))
-        if mode not in (None, NormalizationMode.IDENTITY):
-            raise ValueError(
-                f"The GAIL trainer runs the networks on raw simulator states and actions, but the policy "
-                f"normalises {kind.value} with {mode}; set --policy.normalization_mapping to IDENTITY for "
-                "STATE and ACTION (the Co-GAIL presets do)."
-            )
 
 
 def _make_processors(cfg: GailTrainConfig, dataset: LeRobotDataset):

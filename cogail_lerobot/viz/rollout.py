@@ -32,7 +32,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 import rerun as rr
 import torch
-from lerobot.configs import FeatureType, NormalizationMode
 from lerobot.utils.constants import TRAINING_STATE_DIR
 from safetensors.torch import load_file
 from torch import nn
@@ -139,14 +138,7 @@ def check_policy(policy: nn.Module, where: str, env: str = "fetch_quest") -> Cog
             f"has {sizes[0]}-D states and {sizes[1]}-D joint actions; pass a checkpoint trained on "
             f"{task.title} data, or the --env it was trained in."
         )
-    for kind in (FeatureType.STATE, FeatureType.ACTION):
-        mode = config.normalization_mapping.get(kind.value, NormalizationMode.IDENTITY)
-        if mode is not NormalizationMode.IDENTITY:
-            raise ValueError(
-                f"{where} normalises {kind.value} with {mode}, but rollouts feed the networks raw simulator "
-                "states and actions (as the GAIL trainer and the replay evaluation do); use a checkpoint "
-                "with IDENTITY normalisation (the Co-GAIL presets have it)."
-            )
+    config.check_raw_units(where)
     return policy
 
 

@@ -62,6 +62,13 @@ def test_config_defaults_are_the_original_2d_task():
     assert (optimizer.type, optimizer.lr, optimizer.eps) == ("adam", 3e-4, 1e-5)
 
 
+def test_a_normalising_config_is_refused_where_raw_states_are_fed():
+    CogailConfig(device="cpu").check_raw_units("cogail")  # the presets' IDENTITY mapping passes
+    mapping = {"STATE": NormalizationMode.MEAN_STD, "ACTION": NormalizationMode.IDENTITY}
+    with pytest.raises(ValueError, match="normalises STATE with .*IDENTITY"):
+        CogailConfig(device="cpu", normalization_mapping=mapping).check_raw_units("cogail")
+
+
 @pytest.mark.parametrize(
     ("fields", "message"),
     [

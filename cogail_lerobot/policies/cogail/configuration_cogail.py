@@ -118,6 +118,19 @@ class CogailConfig(PreTrainedConfig):
         """A_H, the size of the human half (the first half) of the joint action."""
         return self.action_dim // 2
 
+    def check_raw_units(self, who: str) -> None:
+        """Refuse a normalising config where the networks are fed raw simulator states and actions (GAIL
+        rollouts, replay evaluation, rerun rollouts bypass the processors)."""
+        mapping = self.normalization_mapping
+        for kind in (FeatureType.STATE, FeatureType.ACTION):
+            mode = mapping.get(kind.value, mapping.get(kind))
+            if mode not in (None, NormalizationMode.IDENTITY):
+                raise ValueError(
+                    f"{who} normalises {kind.value} with {mode}, but its networks are run on raw simulator "
+                    "states and actions; set --policy.normalization_mapping to IDENTITY for STATE and ACTION "
+                    "(the Co-GAIL presets do)."
+                )
+
     def get_optimizer_preset(self) -> AdamConfig:
         return AdamConfig(
             lr=self.optimizer_lr, eps=self.optimizer_eps, grad_clip_norm=self.optimizer_grad_clip_norm
