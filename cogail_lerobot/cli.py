@@ -12,8 +12,9 @@ import sys
 COMMANDS = {
     "dataset": ("cogail_lerobot.data.commands", "build, convert and inspect datasets"),
     "train": ("cogail_lerobot.gail.commands", "train a policy from a preset (Co-GAIL, alpha-1, baselines)"),
-    "eval": ("cogail_lerobot.evaluation.commands", "evaluate a checkpoint (replay, ...)"),
+    "eval": ("cogail_lerobot.evaluation.protocols", "evaluate checkpoints: replay, partner, strategy-switch"),
     "demo": ("cogail_lerobot.demo", "run the main job end to end on the built-in default"),
+    "reproduce": ("cogail_lerobot.reproduce.commands", "the paper's experiments: runs, figures, reports"),
     "viz": ("cogail_lerobot.viz.commands", "rerun recordings: dataset episodes, rollouts, strategy space"),
 }
 

@@ -131,3 +131,14 @@ def make_tiny_dataset(tmp_path: Path) -> Callable[..., Path]:
         return root
 
     return build
+
+
+@pytest.fixture(scope="session")
+def handover_tiny_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The ``handover_tiny`` recipe's dataset (2 train, 2 held-out scripted demos, one per role), built
+    once per session: robosuite demonstrations take tens of seconds."""
+    from cogail_lerobot.data.recipes import build_dataset, load_recipe
+
+    root = tmp_path_factory.mktemp("handover") / "handover_tiny"
+    build_dataset(load_recipe("handover_tiny"), root=root, progress=False, workers=2)
+    return root

@@ -2,8 +2,9 @@
 
 ``cogail eval replay --policy.path=CKPT --dataset.root=DIR [--output_dir OUT]`` replays every held-out
 demonstration of the dataset against the checkpoint's robot (Co-GAIL's replay protocol, see
-``cogail_lerobot.evaluation.replay``) and writes ``OUT/replay_eval.json`` with the success rate and each
-episode's outcome and length.
+``cogail_lerobot.evaluation.replay``) and writes ``OUT/replay_eval.json`` with the success rate (also per
+role) and each episode's outcome and length. The env (2D-Fetch-Quest or the robosuite handover) is the
+dataset's, read from its ``robot_type``; ``--env.type`` names it for datasets from elsewhere.
 """
 
 from __future__ import annotations
@@ -19,6 +20,8 @@ RESULT_FILE = "replay_eval.json"
 
 
 def _parser() -> argparse.ArgumentParser:
+    from cogail_lerobot.gail.simulators import TRAINING_ENVS
+
     parser = argparse.ArgumentParser(prog="cogail eval", description="Evaluate a trained checkpoint.")
     protocols = parser.add_subparsers(dest="protocol", required=True)
     replay = protocols.add_parser(
@@ -56,6 +59,12 @@ def _parser() -> argparse.ArgumentParser:
         default=0,
         help="steps the human stands still after its demo ends (default: 0, the original's strict end)",
     )
+    replay.add_argument(
+        "--env.type",
+        dest="env_type",
+        choices=sorted(TRAINING_ENVS),
+        help="env to replay in (default: the dataset's, from its robot_type)",
+    )
     replay.add_argument("--policy.device", dest="device", default="cpu", help="torch device (default: cpu)")
     return parser
 
@@ -83,7 +92,8 @@ def run_replay(args: argparse.Namespace) -> tuple[dict, Path]:
     import cogail_lerobot  # noqa: F401  (registers the policy types)
     from cogail_lerobot.data.recipes import default_root
     from cogail_lerobot.data.writer import load_metadata, load_split
-    from cogail_lerobot.evaluation.replay import load_demo_actions, replay_evaluate
+    from cogail_lerobot.evaluation.replay import load_replay_demos, replay_evaluate
+    from cogail_lerobot.gail.simulators import TRAINING_ENVS
 
     if not (args.policy_path / "config.json").is_file():
         raise FileNotFoundError(
@@ -103,13 +113,22 @@ def run_replay(args: argparse.Namespace) -> tuple[dict, Path]:
     config.device = args.device
     policy = get_policy_class(config.type).from_pretrained(args.policy_path, config=config)
     episodes = split[args.split]
-    result = replay_evaluate(policy, load_demo_actions(dataset, episodes), hold_steps=args.hold_steps)
+    env = TRAINING_ENVS[args.env_type] if args.env_type else None
+    demos = load_replay_demos(dataset, episodes, env)
+    if (config.state_dim, config.action_dim) != (demos.env.state_dim, demos.env.action_dim):
+        raise ValueError(
+            f"{args.policy_path} acts on {config.state_dim}-D states and {config.action_dim}-D actions, but "
+            f"the dataset's env, {demos.env.name}, has {demos.env.state_dim} and {demos.env.action_dim}; "
+            "evaluate it on a dataset of the env it was trained in."
+        )
+    result = replay_evaluate(policy, demos, hold_steps=args.hold_steps)
 
     report = {
         "policy": str(args.policy_path),
         "policy_type": config.type,
         "dataset": str(root),
         "split": args.split,
+        "env": demos.env.name,
         **result.to_dict(episodes),
     }
     output_dir = args.output_dir or Path("outputs/eval") / f"{dt.datetime.now():%Y-%m-%d/%H-%M-%S}_replay"

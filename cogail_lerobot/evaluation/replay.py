@@ -3,8 +3,13 @@
 For each held-out episode the human half of the joint action is the demo's recorded human action,
 step by step, whatever happens; ψ re-infers the strategy code at every step from the history and that
 action (the human moves first, so its current action is known), and the robot plays the policy mean for
-that code. An episode succeeds if the game is won before the demo's actions run out (the original ends a
-replay when the demo file ends) or the 300-step cap. All episodes run in one batched simulator.
+that code. An episode succeeds if the task is done before the demo's actions run out (the original ends a
+replay when the demo file ends) or the step cap; a handover episode also ends when the hammer drops.
+
+Each replay starts from the demo's own first scene: Fetch-Quest has one fixed layout; a handover demo
+is set up again from its role and its seed (the dataset's ``source_id``, which drew the hammer, its pose
+and the arms' starting joints), so replaying both of a demo's halves reproduces it. Fetch-Quest replays
+all episodes in one batched simulator; the handover in batches of one worker process per core.
 
 ``hold_steps`` relaxes the end: once the demo's actions run out the human stands still for up to that
 many more steps (within the cap) and the robot may still finish. The original's recordings carry idle
@@ -20,10 +25,35 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
+from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION
 
-from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim, StateHistory
+from cogail_lerobot.data.writer import load_metadata
+from cogail_lerobot.envs.fetch_quest.simulator import StateHistory
+from cogail_lerobot.gail.simulators import (
+    Simulator,
+    TrainingEnv,
+    dataset_env,
+    open_simulator,
+    replay_batch_size,
+)
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
+
+
+@dataclass
+class ReplayDemos:
+    """The demos to replay and what their env needs to set up their first scenes again."""
+
+    env: TrainingEnv
+    actions: list[np.ndarray]
+    """(T_e, A) recorded joint actions of each demo."""
+    seeds: np.ndarray
+    """(E,) seed each demo's scene was drawn from (its ``source_id``); the handover's reset reads it."""
+    roles: np.ndarray
+    """(E,) role label of each demo (the handover: who gives)."""
+
+    def __len__(self) -> int:
+        return len(self.actions)
 
 
 @dataclass
@@ -36,6 +66,8 @@ class ReplayResult:
     """(E,) steps played: up to the success, else the demo's length (or the step cap)."""
     demo_lengths: np.ndarray
     """(E,) length of each replayed demo."""
+    roles: np.ndarray
+    """(E,) role label of each replayed demo."""
 
     @property
     def success_rate(self) -> float:
@@ -43,11 +75,19 @@ class ReplayResult:
 
     def to_dict(self, episode_indices: Sequence[int] | None = None) -> dict:
         indices = list(range(len(self.success))) if episode_indices is None else list(episode_indices)
+        columns = zip(indices, self.roles, self.success, self.lengths, self.demo_lengths, strict=True)
         episodes = [
-            {"episode_index": int(i), "success": bool(s), "length": int(n), "demo_length": int(d)}
-            for i, s, n, d in zip(indices, self.success, self.lengths, self.demo_lengths, strict=True)
+            {"episode_index": int(i), "role": int(r), "success": bool(s), "length": int(n)}
+            | {"demo_length": int(d)}
+            for i, r, s, n, d in columns
         ]
-        return {"success_rate": self.success_rate, "num_episodes": len(episodes), "episodes": episodes}
+        by_role = {str(r): float(self.success[self.roles == r].mean()) for r in np.unique(self.roles)}
+        return {
+            "success_rate": self.success_rate,
+            "success_rate_by_role": by_role,
+            "num_episodes": len(episodes),
+            "episodes": episodes,
+        }
 
 
 def load_demo_actions(dataset: LeRobotDataset, episodes: Sequence[int]) -> list[np.ndarray]:
@@ -63,32 +103,98 @@ def load_demo_actions(dataset: LeRobotDataset, episodes: Sequence[int]) -> list[
     return demos
 
 
-@torch.no_grad()
-def replay_evaluate(policy: CogailPolicy, demos: Sequence[np.ndarray], hold_steps: int = 0) -> ReplayResult:
-    """Replay every demo's human actions against the policy's robot, all episodes batched.
+def load_replay_demos(
+    dataset: LeRobotDataset, episodes: Sequence[int], env: TrainingEnv | None = None
+) -> ReplayDemos:
+    """``episodes`` of a cogail dataset as demos to replay in ``env`` (default: the dataset's env, read
+    from its ``robot_type``); seeds and roles come from its ``meta/cogail.json``."""
+    if env is None:
+        env = dataset_env(dataset.meta.robot_type, f"Dataset {dataset.repo_id!r} at {dataset.root}")
+    records = {record["episode_index"]: record for record in load_metadata(dataset.root)["episodes"]}
+    missing = [e for e in episodes if e not in records]
+    if missing:
+        raise ValueError(
+            f"Dataset {dataset.repo_id!r} at {dataset.root} has no record of episodes {missing[:5]} in "
+            "meta/cogail.json; rebuild it with `cogail dataset build`."
+        )
+    return ReplayDemos(
+        env=env,
+        actions=load_demo_actions(dataset, episodes),
+        seeds=np.array([records[e]["source_id"] for e in episodes], dtype=np.int64),
+        roles=np.array([records[e]["role"] for e in episodes], dtype=np.int64),
+    )
 
-    ``hold_steps``: steps the human stands still after its demo ends (0: the episode ends with the demo).
+
+@torch.no_grad()
+def replay_evaluate(
+    policy: CogailPolicy,
+    demos: ReplayDemos,
+    hold_steps: int = 0,
+    env_config: EnvConfig | None = None,
+    workers: int | None = None,
+) -> ReplayResult:
+    """Replay every demo's human actions against the policy's robot, in ``demos.env``.
+
+    Args:
+        hold_steps: steps the human stands still after its demo ends (0: the episode ends with the demo).
+        env_config: the env's settings (step cap, ...); None uses the env's defaults.
+        workers: handover worker processes (default: one per core).
     """
     if hold_steps < 0:
         raise ValueError(f"hold_steps must be >= 0, got {hold_steps}.")
+    n = len(demos)
+    demo_lengths = np.array([len(a) for a in demos.actions], dtype=np.int64)
+    success, lengths = np.zeros(n, dtype=bool), np.zeros(n, dtype=np.int64)
+    result = ReplayResult(success, lengths, demo_lengths, demos.roles.copy())
+    if n == 0:
+        return result
+    batch = replay_batch_size(demos.env, n, workers)
+    human_dim = policy.config.human_action_dim
     was_training = policy.training
     policy.eval()
+    try:
+        with open_simulator(demos.env, env_config, batch, None, replay=True) as sim:
+            for start in range(0, n, batch):
+                rows = np.arange(start, min(start + batch, n))
+                # A short last batch fills its spare episodes with its first demo and never looks at them.
+                padded = np.concatenate([rows, np.full(batch - len(rows), rows[0])])
+                states = demos.env.start_scenes(sim, demos.seeds[padded], demos.roles[padded])
+                human = _human_actions(demos, padded, human_dim, hold_steps, sim.max_steps)
+                play_lengths = np.minimum(demo_lengths[padded] + hold_steps, sim.max_steps)
+                play_lengths[len(rows) :] = 0
+                won, played = _replay_batch(policy, sim, states, human, play_lengths)
+                success[rows], lengths[rows] = won[: len(rows)], played[: len(rows)]
+    finally:
+        policy.train(was_training)
+    return result
+
+
+def _human_actions(
+    demos: ReplayDemos, rows: np.ndarray, human_dim: int, hold_steps: int, max_steps: int
+) -> np.ndarray:
+    """(T, N, A_H) human halves of the demos at ``rows``, held still for ``hold_steps`` after each ends."""
+    horizon = min(max(len(demos.actions[row]) for row in rows) + hold_steps, max_steps)
+    keep = list(demos.env.human_hold_columns)
+    human = np.zeros((horizon, len(rows), human_dim), dtype=np.float32)
+    for e, row in enumerate(rows):
+        demo = demos.actions[row][:horizon, :human_dim]
+        human[: len(demo), e] = demo
+        human[len(demo) :, e, keep] = demo[-1, keep]
+    return human
+
+
+def _replay_batch(
+    policy: CogailPolicy, sim: Simulator, states: np.ndarray, human: np.ndarray, play_lengths: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Play one batch from its first ``states``: (N,) won and steps played per episode; an episode with
+    ``play_lengths`` 0 is not played."""
     config, model = policy.config, policy.model
-    a_h, device = config.human_action_dim, model.log_std.device
-    n = len(demos)
-    demo_lengths = np.array([len(d) for d in demos])
-    sim = FetchQuestSim(n)
-    play_lengths = np.minimum(demo_lengths + hold_steps, sim.max_steps)
-    horizon = int(play_lengths.max())
-    human = np.zeros((horizon, n, a_h), dtype=np.float32)
-    for e, demo in enumerate(demos):
-        human[: min(len(demo), horizon), e] = demo[:horizon, :a_h]
+    a_h, device, n = config.human_action_dim, model.log_std.device, len(states)
     history = StateHistory(n, config.history, config.state_dim)
-    history.reset(sim.reset())
-    active = np.ones(n, dtype=bool)
-    success = np.zeros(n, dtype=bool)
-    lengths = np.zeros(n, dtype=np.int64)
-    for t in range(horizon):
+    history.reset(states)
+    active = play_lengths > 0
+    success, lengths = np.zeros(n, dtype=bool), np.zeros(n, dtype=np.int64)
+    for t in range(int(play_lengths.max())):
         obs = torch.from_numpy(history.buffer).to(device)
         human_t = torch.from_numpy(human[t]).to(device)
         z = model.psi(obs, human_t) if model.psi is not None else obs.new_zeros(n, 0)
@@ -101,5 +207,4 @@ def replay_evaluate(policy: CogailPolicy, demos: Sequence[np.ndarray], hold_step
         if not active.any():
             break
         history.push(step.states, new_episode=step.done)
-    policy.train(was_training)
-    return ReplayResult(success=success, lengths=lengths, demo_lengths=demo_lengths)
+    return success, lengths

@@ -11,7 +11,10 @@ lifts, turns the handle toward the receiver and brings the receiver's grasp poin
 the handover point; the receiver waits above that point, tilted away from the giver's hand, follows the
 handle down once it is steady and closes; the giver opens, moves straight up and goes home while the
 receiver pulls the hammer toward itself. Because the scripts live in the agents' own frames, the same
-script plays the giver (or the receiver) whichever arm it drives.
+script plays the giver (or the receiver) whichever arm it drives. Each script reads the simulation
+only (its hand, the hammer, the partner's hand and grasps), never the other script, so one arm
+(``ScriptedArm``; the human's over a batch of episodes: ``ScriptedHuman``) plays beside anything that
+drives the other, a policy included.
 
 Per-episode variation, drawn from the episode's seed: both agents' speeds, the handover point, the
 grasp points on the handle, the hover and lift heights, the receiver's reaction time and tilt, the
@@ -38,8 +41,8 @@ from cogail_lerobot.envs.handover.state import (
     arm_frames,
     rotation_vectors,
 )
-from cogail_lerobot.envs.handover.task import BASE_Y, HandoverTask, check_role
-from cogail_lerobot.envs.handover.vector import worker_context
+from cogail_lerobot.envs.handover.task import BASE_Y, HUMAN_ARM, HandoverTask, check_role
+from cogail_lerobot.envs.handover.vector import HandoverVectorSim, worker_context
 
 TASK = TASK_DESCRIPTION
 POS_SCALE, ROT_SCALE = 0.05, 0.5
@@ -333,41 +336,112 @@ def _near(a: np.ndarray, b: np.ndarray, tolerance: float) -> bool:
     return float(np.linalg.norm(a - b)) < tolerance
 
 
+def handover_targets(task: HandoverTask, strategy: int, style: Style) -> tuple[np.ndarray, np.ndarray]:
+    """The episode's handover point, where the receiver's grasp point goes, in the giver's frame and in
+    the receiver's: both agents know the strategy, as two people who agreed on a handover do."""
+    plan = STRATEGIES[strategy]
+    base_pos, _ = arm_frames(task)
+    giver_base_z = base_pos[task.giver][2]
+    # The offered point goes past the middle by half the gap between the two grasps, so that both
+    # hands reach equally far.
+    gap = task.hammer.handle_length - HEAD_MARGIN - BUTT_MARGIN - style.giver_grip - style.receiver_grip
+    target = np.array((BASE_Y + gap / 2, plan.side, plan.height - giver_base_z)) + style.offset
+    # The receiver's frame is the giver's turned by half a turn about the vertical, 2 * BASE_Y away.
+    return target, np.array((2 * BASE_Y - target[0], -target[1], target[2]))
+
+
+def episode_style(seed: int, max_steps: int = MAX_STEPS) -> tuple[Style, np.ndarray]:
+    """An episode's variation and its (max_steps, agent, 3) free-move noise, both drawn from ``seed``."""
+    style_rng, noise_rng = np.random.default_rng(seed).spawn(2)
+    return Style.draw(style_rng), noise_rng.standard_normal((max_steps, 2, 3))
+
+
+class ScriptedArm:
+    """One arm of the scripted pair: the giver's script if ``arm`` gives in the task's episode, else the
+    receiver's, for ``strategy`` with the episode's ``style`` and ``noise`` (see ``episode_style``).
+
+    Its phases read the simulation only (its own hand, the hammer, the partner's hand and grasps), never
+    the partner's script, so it plays beside whatever drives the other arm: a scripted partner, a
+    policy, or nothing, in which case it waits for the partner as a person would. It needs the
+    simulation itself, so it runs in the process that steps the task.
+    """
+
+    def __init__(self, task: HandoverTask, arm: int, strategy: int, style: Style, noise: np.ndarray):
+        self.task, self.arm = task, arm
+        base_pos, base_rot = arm_frames(task)
+        self.base_pos, self.rotation = base_pos[arm], base_rot[arm]
+        giver_target, receiver_target = handover_targets(task, strategy, style)
+        if arm == task.giver:
+            self.script: _Script = _Giver(style, giver_target, noise[:, 0])
+        else:
+            self.script = _Receiver(style, receiver_target, noise[:, 1])
+
+    def act(self, step: int) -> np.ndarray:
+        """(7,) world-frame OSC_POSE deltas and gripper command of this arm at episode step ``step``."""
+        local = self.script.act(_View(self.task, self.arm, self.base_pos, self.rotation), step)
+        part = np.empty(ARM_ACTION_DIM)
+        part[0:3] = self.rotation @ local[0:3]
+        part[3:6] = self.rotation @ local[3:6]
+        part[6] = local[6]
+        return np.clip(part, -1.0, 1.0)
+
+
 class ScriptedPair:
     """The scripted giver and receiver of one episode, producing joint 14-D world-frame actions."""
 
     def __init__(self, task: HandoverTask, strategy: int, style: Style, noise: np.ndarray):
-        plan = STRATEGIES[strategy]
-        self.task = task
-        self.base_pos, self.base_rot = arm_frames(task)
-        giver_base_z = self.base_pos[task.giver][2]
-        # The offered point goes past the middle by half the gap between the two grasps, so that both
-        # hands reach equally far.
-        gap = task.hammer.handle_length - HEAD_MARGIN - BUTT_MARGIN - style.giver_grip - style.receiver_grip
-        target = np.array((BASE_Y + gap / 2, plan.side, plan.height - giver_base_z)) + style.offset
-        # The receiver's frame is the giver's turned by half a turn about the vertical, 2 * BASE_Y away.
-        receiver_target = np.array((2 * BASE_Y - target[0], -target[1], target[2]))
-        self.giver = _Giver(style, target, noise[:, 0])
-        self.receiver = _Receiver(style, receiver_target, noise[:, 1])
+        self.arms = [ScriptedArm(task, arm, strategy, style, noise) for arm in (task.giver, task.receiver)]
 
     def act(self, step: int) -> np.ndarray:
-        task = self.task
         action = np.empty(ACTION_DIM)
-        for arm, script in ((task.giver, self.giver), (task.receiver, self.receiver)):
-            rotation = self.base_rot[arm]
-            local = script.act(_View(task, arm, self.base_pos[arm], rotation), step)
-            part = action[arm * ARM_ACTION_DIM : (arm + 1) * ARM_ACTION_DIM]
-            part[0:3] = rotation @ local[0:3]
-            part[3:6] = rotation @ local[3:6]
-            part[6] = local[6]
-        return np.clip(action, -1.0, 1.0)
+        for arm in self.arms:
+            action[arm.arm * ARM_ACTION_DIM : (arm.arm + 1) * ARM_ACTION_DIM] = arm.act(step)
+        return action
+
+
+class ScriptedHuman:
+    """The scripted demonstrator's human arm, reacting to whatever drives the robot's arm.
+
+    Episode e of a ``HandoverVectorSim(in_process=True)`` plays strategy ``strategies[e]`` with the
+    variation ``seeds[e]`` draws for the demonstrator (``episode_style``); run in a simulator seeded so
+    that env e's scene is drawn from ``seeds[e]`` too, it is the human of ``play(env, strategy, role,
+    seed)``. Its script starts afresh with every episode and plays the giver or the receiver, as the
+    episode's role says.
+    """
+
+    def __init__(self, strategies: Sequence[int], seeds: Sequence[int]):
+        if len(strategies) != len(seeds):
+            raise ValueError(
+                f"Got {len(strategies)} strategies but {len(seeds)} seeds; pass one seed per episode."
+            )
+        self.strategies, self.seeds = _check_strategies(strategies), [int(s) for s in seeds]
+        self._arms: list[ScriptedArm | None] = [None] * len(seeds)
+
+    def act(self, sim: HandoverVectorSim) -> np.ndarray:
+        """(N, 7) float32 world-frame action of the human's arm for the simulator's current state."""
+        envs = getattr(sim.envs, "envs", None)
+        if envs is None:
+            raise ValueError(
+                "The scripted handover human reads the simulations, which worker processes keep to "
+                "themselves; step it in a HandoverVectorSim(..., in_process=True)."
+            )
+        if len(envs) != len(self.seeds):
+            raise ValueError(
+                f"The scripted human plays {len(self.seeds)} episodes but the simulator runs {len(envs)}."
+            )
+        actions = np.empty((len(envs), ARM_ACTION_DIM), np.float32)
+        for e, env in enumerate(envs):
+            step = int(sim.steps[e])
+            if step == 0 or self._arms[e] is None:
+                style, noise = episode_style(self.seeds[e], max(MAX_STEPS, sim.max_steps))
+                self._arms[e] = ScriptedArm(env.unwrapped.sim, HUMAN_ARM, self.strategies[e], style, noise)
+            actions[e] = self._arms[e].act(step)
+        return actions
 
 
 def play(env: HandoverEnv, strategy: int, role: int, seed: int, max_steps: int = MAX_STEPS) -> Episode:
     """One scripted episode in ``env``; the scene and the variation both come from ``seed``."""
-    style_rng, noise_rng = np.random.default_rng(seed).spawn(2)
-    style = Style.draw(style_rng)
-    noise = noise_rng.standard_normal((max_steps, 2, 3))
+    style, noise = episode_style(seed, max_steps)
     obs, _ = env.reset(seed=seed, options={"role": role})
     pair = ScriptedPair(env.sim, strategy, style, noise)
     states = np.empty((max_steps, len(obs["agent_pos"])), np.float32)
@@ -438,15 +512,21 @@ def _check_requests(strategies, roles, seeds, max_steps) -> tuple[list[int], lis
             f"Got {len(strategies)} strategies, {len(roles)} roles and {len(seeds)} seeds; pass one of each "
             "per episode."
         )
-    bad = sorted({s for s in strategies if not (isinstance(s, int | np.integer) and 0 <= s < NUM_STRATEGIES)})
+    strategies = _check_strategies(strategies)
+    if max_steps < 1:
+        raise ValueError(f"max_steps must be at least 1, got {max_steps}.")
+    return strategies, [check_role(r) for r in roles], [int(s) for s in seeds]
+
+
+def _check_strategies(strategies) -> list[int]:
+    values = [s.item() if isinstance(s, np.generic) else s for s in strategies]
+    bad = sorted({s for s in values if not (isinstance(s, int) and 0 <= s < NUM_STRATEGIES)})
     if bad:
         raise ValueError(
             f"Unknown handover strategies {bad}; use labels 0-{NUM_STRATEGIES - 1} "
             f"({', '.join(STRATEGY_NAMES)})."
         )
-    if max_steps < 1:
-        raise ValueError(f"max_steps must be at least 1, got {max_steps}.")
-    return [int(s) for s in strategies], [check_role(r) for r in roles], [int(s) for s in seeds]
+    return [int(s) for s in strategies]
 
 
 _worker_env: HandoverEnv | None = None

@@ -9,7 +9,9 @@
     OUT/checkpoints/last -> <update>             OUT/checkpoints/best/ (best replay success)
 
 The trainer state is the discriminator, the reward scaler, the RNGs and the self-play episodes in
-flight (simulator, histories, codes), so a resumed run continues exactly where the killed one stopped.
+flight (simulator, histories, codes), so a resumed Fetch-Quest run continues exactly where the killed one
+stopped. The handover's robosuite episodes cannot be saved: a resumed handover run keeps everything else
+and starts fresh episodes (``EpisodeStreams.state_dict``).
 Everything is safetensors or JSON. A checkpoint is written under a temporary name and renamed into place,
 so a run killed while saving leaves the previous checkpoint intact and no partial one.
 """
@@ -98,6 +100,8 @@ def load_training_checkpoint(checkpoint_dir: Path, state: TrainState) -> None:
     streams = {k.removeprefix("streams."): v.numpy() for k, v in tensors.items() if k.startswith("streams.")}
     state.streams.load_state_dict(streams)
     state.scaler.load_state_dict({"returns": tensors["scaler.returns"].numpy(), **info["scaler"]})
+    if not state.streams.resumes_exactly:
+        state.scaler.returns[:] = 0.0  # the discounted returns of episodes that are not continued
     state.generator.set_state(tensors["generator"])
     state.rng.bit_generator.state = info["rng"]
     state.update = update

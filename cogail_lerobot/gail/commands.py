@@ -107,7 +107,7 @@ def _with_resume_path(args: list[str]) -> list[str]:
 def _print_help(argv: list[str]) -> None:
     from lerobot.configs import parser
 
-    from cogail_lerobot.gail.presets import BUDGETS, ENVS, available_policy_presets, expand_short_form
+    from cogail_lerobot.gail.presets import ENVS, available_policy_presets, expand_short_form, shorthands
 
     lines = [
         "usage: cogail train policy=PRESET env=ENV [budget=tiny|small|paper] [key=value ...] [--key=value]",
@@ -118,14 +118,14 @@ def _print_help(argv: list[str]) -> None:
         "policy presets (policies/<name>.yaml):",
         *[f"  {name:<16}{text}" for name, text in available_policy_presets().items()],
         "",
-        "envs:",
-        *[
-            f"  {name:<16}--env.type={env.env_type}, dataset recipe {env.recipe}"
-            for name, env in ENVS.items()
-        ],
-        "",
-        "budgets:",
-        *[f"  {name:<16}{' '.join(f'{k}={v}' for k, v in flags.items())}" for name, flags in BUDGETS.items()],
+        "envs (each with its own budgets; settings and network sizes come before the budget):",
+    ]
+    for name, env in ENVS.items():
+        lines.append(f"  {name:<16}--env.type={env.env_type}, dataset recipe {env.recipe}")
+        if env.settings or env.policy:
+            lines.append(f"  {'':<16}{shorthands(env.settings)} {shorthands(env.policy, 'policy.')}")
+        lines += [f"    budget={budget:<9}{shorthands(flags)}" for budget, flags in env.budgets.items()]
+    lines += [
         "",
         "shorthands: dataset=RECIPE builds the dataset from datasets_cfg/RECIPE.yaml when it is missing;",
         "any other key=value is --key=value (e.g. dataset.root=DIR output_dir=DIR seed=1 resume=true).",

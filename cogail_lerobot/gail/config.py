@@ -5,8 +5,9 @@ Everything lerobot-train understands keeps its meaning (``--policy.*``, ``--data
 GAIL reading it is reused rather than duplicated: ``batch_size`` is the expert minibatch, ``save_freq``,
 ``log_freq`` and ``env_eval_freq`` count GAIL updates, ``steps`` becomes the number of updates, and PPO's
 Adam is the policy's optimiser preset (``--policy.optimizer_lr`` / ``optimizer_eps`` /
-``optimizer_grad_clip_norm``: 3e-4, 1e-5 and 0.5 by default). Defaults are those of Co-GAIL's
-2D-Fetch-Quest experiment.
+``optimizer_grad_clip_norm``: 3e-4, 1e-5 and 0.5 by default). ``--env.type`` picks the simulator
+(``cogail_fetch``, the default, or ``cogail_handover``). Defaults are those of Co-GAIL's 2D-Fetch-Quest
+experiment; ``cogail train ... env=handover`` sets the handover's (see ``presets.py``).
 """
 
 from __future__ import annotations
@@ -16,8 +17,9 @@ from dataclasses import dataclass
 from lerobot.configs.default import DatasetConfig
 from lerobot.configs.train import TrainPipelineConfig
 
-FETCH_QUEST_ENV = "cogail_fetch"
-"""LeRobot env type of the game the trainer simulates."""
+from cogail_lerobot.gail.discriminator import DISC_LOSSES
+from cogail_lerobot.gail.simulators import training_env
+
 GAIL_POLICY_TYPES = ("cogail", "cogail_alpha1", "ma_gail", "cogail_bc")
 """Policy types this trainer knows; ``cogail_bc`` stops after the behaviour-cloning phase."""
 
@@ -43,6 +45,7 @@ class GailTrainConfig(TrainPipelineConfig):
             every update whole 300-step episodes, as the original's single env did: with shorter slices
             the episodes, which all start together, would put only one phase of an episode in each
             update, and the discriminator could tell the policy from the expert by the phase alone.
+            The handover runs one worker process per episode, so there it is about the number of cores.
         steps_per_update: Environment steps collected per update (the original's 6000).
         total_env_steps: Environment steps of the whole run (6M in the original); it sets the number of
             updates, ``steps = total_env_steps // steps_per_update``.
@@ -51,7 +54,9 @@ class GailTrainConfig(TrainPipelineConfig):
         disc_epochs: Discriminator epochs per update.
         disc_warmup_epochs: Discriminator epochs in each of the first ``disc_warmup_updates`` updates.
         disc_warmup_updates: Updates that use ``disc_warmup_epochs``.
-        disc_hidden: Width of the discriminator's two hidden Tanh layers.
+        disc_hidden: Width of the discriminator's two hidden layers.
+        disc_loss: "bce" (binary cross-entropy, reward = logit; the 2D task) or "ls" (least squares to
+            +1 / -1 with a Tanh output, reward = that output; the original's handover).
         disc_lr: Adam learning rate of the discriminator.
         grad_penalty: Weight of the gradient penalty (‖∇D‖ - 1)² on expert/policy interpolates.
         gamma: Discount of returns, of GAE and of the running return that scales the reward.
@@ -67,7 +72,8 @@ class GailTrainConfig(TrainPipelineConfig):
             discriminator's policy minibatch).
         dataset_recipe: Recipe (``datasets_cfg/<name>.yaml`` or a path) that builds the dataset when it
             is missing; without one, a missing dataset is an error.
-        eval_episodes: Held-out episodes replayed at each evaluation (0 = all of them).
+        eval_episodes: Held-out episodes replayed at each evaluation, evenly spaced over the split so
+            that every role and strategy is in it (0 = all of them).
         torch_threads: Torch intra-op threads; the networks are small, so more threads mostly add
             synchronisation (the original also ran on one).
         log_freq: Log every N updates. save_freq: checkpoint every N updates (and at the end).
@@ -90,6 +96,7 @@ class GailTrainConfig(TrainPipelineConfig):
     disc_warmup_epochs: int = 50
     disc_warmup_updates: int = 10
     disc_hidden: int = 64
+    disc_loss: str = "bce"
     disc_lr: float = 1e-3
     grad_penalty: float = 10.0
 
@@ -134,11 +141,9 @@ class GailTrainConfig(TrainPipelineConfig):
                 f"`cogail train` trains the policy types {GAIL_POLICY_TYPES}, got {self.policy.type!r}; "
                 "use lerobot-train for other policies."
             )
-        if self.env is not None and self.env.type != FETCH_QUEST_ENV:
-            raise ValueError(
-                f"The GAIL trainer runs the batched 2D-Fetch-Quest simulator; --env.type must be "
-                f"{FETCH_QUEST_ENV} (or left out), got {self.env.type!r}."
-            )
+        training_env(self.env)  # an env type the trainer cannot simulate stops here
+        if self.disc_loss not in DISC_LOSSES:
+            raise ValueError(f"`disc_loss` must be one of {DISC_LOSSES}, got {self.disc_loss!r}.")
         positive = {
             "num_envs": self.num_envs,
             "steps_per_update": self.steps_per_update,

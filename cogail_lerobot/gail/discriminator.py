@@ -1,7 +1,13 @@
 """The GAIL discriminator: tells expert (history, joint action) pairs from the co-policy's own.
 
 It never sees the strategy code z: the reward must judge behaviour, not which code produced it, so every
-z is pushed towards some expert-like behaviour. Its logit, log D/(1-D), is the (unnormalised) reward.
+z is pushed towards some expert-like behaviour. Its raw output is the (unnormalised) reward, in either of
+the original's two forms:
+
+- ``bce`` (2D-Fetch-Quest): Tanh layers to an unbounded logit trained by binary cross-entropy; the
+  reward is the logit, log D/(1-D).
+- ``ls`` (handover): least squares, ReLU layers to a Tanh output pulled to +1 on expert and -1 on
+  policy samples; the reward is that output itself, bounded in [-1, 1].
 """
 
 from __future__ import annotations
@@ -10,23 +16,58 @@ import torch
 import torch.nn.functional as F  # noqa: N812
 from torch import Tensor, nn
 
+DISC_LOSSES = ("bce", "ls")
+
 
 class Discriminator(nn.Module):
-    """MLP over [history; joint action]: Linear-Tanh-Linear-Tanh-Linear to one logit (PyTorch's init)."""
+    """MLP over [history; joint action] to one score per sample (PyTorch's init).
 
-    def __init__(self, obs_dim: int, action_dim: int, hidden: int = 64):
+    ``loss="bce"``: Linear-Tanh-Linear-Tanh-Linear to a logit. ``loss="ls"``: Linear-ReLU-Linear-ReLU-
+    Linear-Tanh, the original's least-squares network. Positive scores mean "looks like the expert".
+    """
+
+    def __init__(self, obs_dim: int, action_dim: int, hidden: int = 64, loss: str = "bce"):
         super().__init__()
-        self.net = nn.Sequential(
+        if loss not in DISC_LOSSES:
+            raise ValueError(f"Unknown discriminator loss {loss!r}; choose one of {DISC_LOSSES}.")
+        self.loss = loss
+        activation = nn.Tanh if loss == "bce" else nn.ReLU
+        layers = [
             nn.Linear(obs_dim + action_dim, hidden),
-            nn.Tanh(),
+            activation(),
             nn.Linear(hidden, hidden),
-            nn.Tanh(),
+            activation(),
             nn.Linear(hidden, 1),
-        )
+        ]
+        self.net = nn.Sequential(*layers, *([nn.Tanh()] if loss == "ls" else []))
 
     def forward(self, obs: Tensor, actions: Tensor) -> Tensor:
-        """(B,) logits; positive means "looks like the expert"."""
+        """(B,) scores: the logit (``bce``) or the bounded least-squares output (``ls``)."""
         return self.net(torch.cat([obs, actions], dim=-1)).squeeze(-1)
+
+    def logits_and_input_gradient(self, inputs: Tensor) -> tuple[Tensor, Tensor]:
+        """(B,) scores of (B, obs + action) inputs and their gradient with respect to the inputs.
+
+        The chain rule written out over the three layers: it stays differentiable in the weights, as
+        autograd's ``create_graph=True`` would, without building and replaying a second graph.
+        """
+        first, second, last = self.net[0], self.net[2], self.net[4]
+        hidden1 = self.net[1](first(inputs))
+        hidden2 = self.net[3](second(hidden1))
+        scores = last(hidden2)
+        upstream = last.weight.expand(inputs.shape[0], -1)
+        if self.loss == "ls":
+            scores = torch.tanh(scores)
+            upstream = upstream * (1 - scores.pow(2))
+        upstream = (upstream * self._slope(hidden2)) @ second.weight
+        grad = (upstream * self._slope(hidden1)) @ first.weight
+        return scores.squeeze(-1), grad
+
+    def _slope(self, activated: Tensor) -> Tensor:
+        """Derivative of the hidden activation, from its output."""
+        if self.loss == "ls":
+            return (activated > 0).to(activated.dtype)
+        return 1 - activated.pow(2)
 
 
 def discriminator_loss(
@@ -38,24 +79,29 @@ def discriminator_loss(
     penalty_weight: float,
     generator: torch.Generator | None = None,
 ) -> tuple[Tensor, dict[str, Tensor]]:
-    """BCE (expert = 1, policy = 0) plus the gradient penalty; the terms are returned detached for logging.
+    """The discriminator's loss (``disc.loss``: BCE with expert = 1 and policy = 0, or least squares to +1
+    and -1) plus the gradient penalty; the terms are returned detached for logging.
 
     The penalty pulls ‖∇D‖ towards 1 on random interpolates of paired expert and policy samples, which
-    keeps the logit (and so the reward) smooth where the two distributions meet.
+    keeps the score (and so the reward) smooth where the two distributions meet.
     """
     n = expert_obs.shape[0]
     # One pass over both sides: for networks this small the call overhead outweighs the arithmetic.
-    logits = disc(torch.cat([expert_obs, policy_obs]), torch.cat([expert_actions, policy_actions]))
-    expert_logits, policy_logits = logits[:n], logits[n:]
-    bce = F.binary_cross_entropy_with_logits(
-        expert_logits, torch.ones_like(expert_logits)
-    ) + F.binary_cross_entropy_with_logits(policy_logits, torch.zeros_like(policy_logits))
+    scores = disc(torch.cat([expert_obs, policy_obs]), torch.cat([expert_actions, policy_actions]))
+    expert_scores, policy_scores = scores[:n], scores[n:]
+    if disc.loss == "ls":
+        fit = F.mse_loss(expert_scores, torch.ones_like(expert_scores)) + F.mse_loss(
+            policy_scores, -torch.ones_like(policy_scores)
+        )
+    else:
+        fit = F.binary_cross_entropy_with_logits(
+            expert_scores, torch.ones_like(expert_scores)
+        ) + F.binary_cross_entropy_with_logits(policy_scores, torch.zeros_like(policy_scores))
     expert = torch.cat([expert_obs, expert_actions], dim=-1)
     policy = torch.cat([policy_obs, policy_actions], dim=-1)
     alpha = torch.rand(n, 1, generator=generator).to(expert.device)
-    mixed = (alpha * expert + (1 - alpha) * policy).requires_grad_(True)
-    (grad,) = torch.autograd.grad(disc.net(mixed).sum(), mixed, create_graph=True)
+    _, grad = disc.logits_and_input_gradient(alpha * expert + (1 - alpha) * policy)
     penalty = penalty_weight * (grad.norm(dim=1) - 1).pow(2).mean()
-    accuracy = 0.5 * ((expert_logits > 0).float().mean() + (policy_logits < 0).float().mean())
-    info = {"disc_loss": bce.detach(), "grad_penalty": penalty.detach(), "disc_accuracy": accuracy}
-    return bce + penalty, info
+    accuracy = 0.5 * ((expert_scores > 0).float().mean() + (policy_scores < 0).float().mean())
+    info = {"disc_loss": fit.detach(), "grad_penalty": penalty.detach(), "disc_accuracy": accuracy}
+    return fit + penalty, info

@@ -17,7 +17,7 @@ from lerobot.utils.constants import ACTION, OBS_STATE
 from torch import Tensor
 
 from cogail_lerobot.data.schema import STRATEGY_LABEL
-from cogail_lerobot.envs.fetch_quest.layout import ACTION_NAMES, STATE_DIM
+from cogail_lerobot.gail.simulators import TRAINING_ENVS, TrainingEnv
 
 
 @dataclass
@@ -45,7 +45,7 @@ class ExpertData:
 
 
 def check_dataset_features(
-    dataset: LeRobotDataset, needs_labels: bool, policy_type: str, recipe: str
+    dataset: LeRobotDataset, needs_labels: bool, policy_type: str, recipe: str, env: TrainingEnv
 ) -> None:
     """Stop before training when the dataset cannot feed this policy in this environment.
 
@@ -53,14 +53,17 @@ def check_dataset_features(
     """
     features = dataset.meta.features
     where = f"Dataset {dataset.repo_id!r} at {dataset.root}"
-    fix = f"Build a suitable one with `cogail dataset build {recipe}` (recipe datasets_cfg/{recipe}.yaml)."
-    expected = {OBS_STATE: (STATE_DIM,), ACTION: (len(ACTION_NAMES),)}
+    fix = (
+        f"Build a suitable one with `cogail dataset build {recipe}` (recipe datasets_cfg/{recipe}.yaml), "
+        f"or, for another env's dataset, name that env (--env.type={' | '.join(TRAINING_ENVS)})."
+    )
+    expected = {OBS_STATE: (env.state_dim,), ACTION: (env.action_dim,)}
     for key, shape in expected.items():
         if key not in features:
             raise ValueError(f"{where} has no `{key}` feature, which {policy_type} needs. {fix}")
         if tuple(features[key]["shape"]) != shape:
             raise ValueError(
-                f"{where} has `{key}` of shape {tuple(features[key]['shape'])}, but the Fetch-Quest "
+                f"{where} has `{key}` of shape {tuple(features[key]['shape'])}, but the {env.name} "
                 f"simulator the trainer runs uses {shape}. {fix}"
             )
     if needs_labels and STRATEGY_LABEL not in features:

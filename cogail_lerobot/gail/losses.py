@@ -23,9 +23,9 @@ def strategy_reconstruction_loss(policy: CogailPolicy, obs: Tensor, z: Tensor, m
     return torch.linalg.vector_norm(policy.model.psi(obs, human) - z, dim=1).mean()
 
 
-def strategy_classifier_loss(policy: CogailPolicy, obs: Tensor, actions: Tensor, labels: Tensor) -> Tensor:
-    """alpha-1's cross-entropy of φ(ψ(obs, a_H)) against the demonstrations' strategy labels."""
-    codes = policy.model.psi(obs, actions[:, : policy.config.human_action_dim])
+def strategy_classifier_loss(policy: CogailPolicy, codes: Tensor, labels: Tensor) -> Tensor:
+    """alpha-1's cross-entropy of φ(codes) against the demonstrations' strategy labels, where ``codes`` are
+    ψ(obs, a_H) of the expert samples."""
     return F.cross_entropy(policy.model.classifier(codes), labels)
 
 

@@ -4,19 +4,25 @@
 ``--policy.type=cogail_alpha1 --policy.history=10 ... --env.type=cogail_fetch
 --dataset.repo_id=cogail/fetch_quest --dataset_recipe=fetch_quest ... --seed=3``. Expansions come first
 and the user's own arguments last, so anything given explicitly (``key=value`` or ``--key=value``) wins.
+
+An env brings its own settings on top of the 2D defaults: ``env=handover`` sets the original handover
+run's (least-squares discriminator, 5 BC epochs, 1.8M steps, both roles drawn per episode), lays its
+64-128-128-64 actor and critic over whichever policy preset is chosen, and has budgets of its own sized
+for robosuite's ~60 steps/s per worker. Order: env settings, budget, policy preset, env network sizes,
+recipe, then the user's arguments.
 """
 
 from __future__ import annotations
 
 import json
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
 
 import cogail_lerobot
-from cogail_lerobot.gail.config import FETCH_QUEST_ENV
+from cogail_lerobot.gail.simulators import FETCH_QUEST_ENV, HANDOVER_ENV
 
 POLICY_PRESETS_DIR = Path(cogail_lerobot.__file__).resolve().parents[1] / "policies"
 """The repository's policy presets: ``policies/<name>.yaml``, flat policy config fields plus ``type``."""
@@ -24,13 +30,19 @@ POLICY_PRESETS_DIR = Path(cogail_lerobot.__file__).resolve().parents[1] / "polic
 
 @dataclass(frozen=True)
 class EnvPreset:
-    """What ``env=<name>`` selects: LeRobot's env type and the dataset recipe of its demonstrations."""
+    """What ``env=<name>`` selects."""
 
     env_type: str
+    """LeRobot env type (``--env.type``)."""
     recipe: str
+    """Dataset recipe of its demonstrations."""
+    budgets: dict[str, dict]
+    """Budget name -> shorthands (``key: value`` as on the command line; ``dataset`` names a recipe)."""
+    settings: dict = field(default_factory=dict)
+    """Trainer and env settings of this env's original run, before the budget."""
+    policy: dict = field(default_factory=dict)
+    """Policy fields laid over every policy preset (the env's network sizes)."""
 
-
-ENVS = {"fetch_quest": EnvPreset(env_type=FETCH_QUEST_ENV, recipe="fetch_quest")}
 
 BUDGETS: dict[str, dict[str, int]] = {
     # Seconds: for tests and smoke runs. Fewer, smaller PPO / discriminator passes; same algorithm.
@@ -50,6 +62,55 @@ BUDGETS: dict[str, dict[str, int]] = {
     "small": {"total_env_steps": 300_000, "save_freq": 25, "env_eval_freq": 10},
     # The original 2D run: 1000 updates of 6000 steps.
     "paper": {"total_env_steps": 6_000_000, "save_freq": 100, "env_eval_freq": 30},
+}
+"""The 2D-Fetch-Quest budgets."""
+
+HANDOVER_BUDGETS: dict[str, dict] = {
+    # Seconds: two worker processes, 40 steps each per update, on the 4-episode tiny dataset.
+    "tiny": {
+        "dataset": "handover_tiny",
+        "num_envs": 2,
+        "steps_per_update": 80,
+        "total_env_steps": 160,
+        "bc_epochs": 2,
+        "disc_warmup_updates": 1,
+        "disc_warmup_epochs": 5,
+        "ppo_epochs": 4,
+        "num_minibatches": 4,
+        "save_freq": 2,
+        "env_eval_freq": 2,
+    },
+    # A few minutes on two cores: 10 updates of 1200 steps, replaying 8 held-out demos twice.
+    "small": {
+        "steps_per_update": 1200,
+        "total_env_steps": 12_000,
+        "save_freq": 5,
+        "env_eval_freq": 5,
+        "eval_episodes": 8,
+    },
+    # The original handover run: 300 updates of 6000 steps.
+    "paper": {"total_env_steps": 1_800_000, "save_freq": 10, "env_eval_freq": 30},
+}
+"""The handover budgets (robosuite steps ~60 times a second per worker process)."""
+
+HANDOVER_NETWORKS = [64, 128, 128, 64]
+
+ENVS = {
+    "fetch_quest": EnvPreset(env_type=FETCH_QUEST_ENV, recipe="fetch_quest", budgets=BUDGETS),
+    "handover": EnvPreset(
+        env_type=HANDOVER_ENV,
+        recipe="handover",
+        budgets=HANDOVER_BUDGETS,
+        settings={
+            "env.role": None,  # drawn per episode: the datasets demonstrate both roles
+            "num_envs": 2,
+            "steps_per_update": 6000,
+            "total_env_steps": 1_800_000,
+            "bc_epochs": 5,
+            "disc_loss": "ls",
+        },
+        policy={"actor_hidden": HANDOVER_NETWORKS, "critic_hidden": HANDOVER_NETWORKS},
+    ),
 }
 
 DEFAULT_FLAGS = ["--policy.push_to_hub=false"]
@@ -94,24 +155,40 @@ def expand_short_form(args: list[str]) -> list[str]:
     chosen = {name: flag_value(explicit, name) for name in ("policy", "env", "dataset", "budget")}
     explicit = [arg for arg in explicit if _key(arg) not in chosen]
     expanded = list(DEFAULT_FLAGS)
-    if chosen["budget"] is not None:
-        if chosen["budget"] not in BUDGETS:
-            raise ValueError(f"Unknown budget {chosen['budget']!r}; choose one of {', '.join(BUDGETS)}.")
-        expanded += [f"--{key}={value}" for key, value in BUDGETS[chosen["budget"]].items()]
-    if chosen["policy"] is not None:
-        fields = load_policy_preset(chosen["policy"])
-        expanded += [f"--policy.{key}={_encode(value)}" for key, value in fields.items()]
-    recipe_name = chosen["dataset"]
+    env = None
     if chosen["env"] is not None:
         if chosen["env"] not in ENVS:
             raise ValueError(f"Unknown env {chosen['env']!r}; available: {', '.join(ENVS)}.")
         env = ENVS[chosen["env"]]
         expanded.append(f"--env.type={env.env_type}")
+        expanded += _flags(env.settings)
+    recipe_name = chosen["dataset"]
+    if chosen["budget"] is not None:
+        budgets = ENVS["fetch_quest"].budgets if env is None else env.budgets
+        if chosen["budget"] not in budgets:
+            raise ValueError(f"Unknown budget {chosen['budget']!r}; choose one of {', '.join(budgets)}.")
+        budget = dict(budgets[chosen["budget"]])
+        budget_recipe = budget.pop("dataset", None)
+        recipe_name = recipe_name or budget_recipe
+        expanded += _flags(budget)
+    if chosen["policy"] is not None:
+        fields = load_policy_preset(chosen["policy"]) | (env.policy if env is not None else {})
+        expanded += _flags(fields, prefix="policy.")
+    if env is not None:
         recipe_name = recipe_name or env.recipe
     if recipe_name is not None:
         recipe = load_recipe(recipe_name)
         expanded += [f"--dataset.repo_id={recipe.repo_id}", f"--dataset_recipe={recipe_name}"]
     return expanded + explicit
+
+
+def _flags(values: dict, prefix: str = "") -> list[str]:
+    return [f"--{prefix}{key}={_encode(value)}" for key, value in values.items()]
+
+
+def shorthands(values: dict, prefix: str = "") -> str:
+    """``values`` written as the ``key=value`` shorthands that set them (for help texts)."""
+    return " ".join(f"{prefix}{key}={_encode(value)}" for key, value in values.items())
 
 
 def _key(flag: str) -> str:
@@ -126,6 +203,8 @@ def flag_value(flags: list[str], key: str) -> str | None:
 
 def _encode(value) -> str:
     """A yaml value as draccus reads it on the command line (lists as JSON, booleans lower-case)."""
+    if value is None:
+        return "null"
     if isinstance(value, bool):
         return str(value).lower()
     if isinstance(value, list | dict):

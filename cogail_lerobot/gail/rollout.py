@@ -1,13 +1,15 @@
 """Self-play episode streams and the rollout batch they fill.
 
-``EpisodeStreams`` is the part of the environment that outlives one update: N simulated Fetch-Quest
-episodes, each one's K-frame history and its strategy code z (fixed for the episode, drawn from the
-stratified prior when the episode starts). Episodes run on across update boundaries, as in the
-original's single long-running env. ``Rollout`` holds one update's worth of (T, N) tensors.
+``EpisodeStreams`` is the part of the environment that outlives one update: N simulated episodes (of
+either env, see ``simulators.py``), each one's K-frame history and its strategy code z (fixed for the
+episode, drawn from the stratified prior when the episode starts). Episodes run on across update
+boundaries, as in the original's single long-running env. ``Rollout`` holds one update's worth of (T, N)
+tensors.
 """
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,6 +17,9 @@ import torch
 from torch import Tensor
 
 from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim, StateHistory
+from cogail_lerobot.gail.simulators import Simulator
+
+logger = logging.getLogger(__name__)
 
 
 class StratifiedPrior:
@@ -52,25 +57,34 @@ class StreamStep:
     """What one step of all streams reports (arrays over the N streams)."""
 
     success: np.ndarray
+    failure: np.ndarray
+    """The episode ended without success before the cap (the handover's dropped hammer); never in
+    Fetch-Quest."""
     truncated: np.ndarray
     final_obs: np.ndarray
     """(number of truncated streams, K*S): their history ending in the state the cap stopped them at."""
 
 
 class EpisodeStreams:
-    """N self-play episodes advancing together; a finished one restarts with a fresh z."""
+    """N self-play episodes of ``sim`` advancing together; a finished one restarts with a fresh z."""
 
-    def __init__(self, num_envs: int, history: int, latent_dim: int, rng: np.random.Generator):
-        self.sim = FetchQuestSim(num_envs)
-        self.history = StateHistory(num_envs, history)
+    def __init__(self, sim: Simulator, history: int, latent_dim: int, rng: np.random.Generator):
+        self.sim = sim
+        states = sim.reset()
+        self.history = StateHistory(sim.num_envs, history, states.shape[1])
         self.prior = StratifiedPrior(latent_dim, rng)
-        self.history.reset(self.sim.reset())
-        self.z = self.prior.sample(num_envs)
+        self.history.reset(states)
+        self.z = self.prior.sample(sim.num_envs)
 
     @property
     def obs(self) -> np.ndarray:
         """(N, K*S) current histories (a live buffer: copy before keeping it)."""
         return self.history.buffer
+
+    @property
+    def resumes_exactly(self) -> bool:
+        """Whether ``state_dict`` holds the episodes in flight (only the 2D game's state is a few arrays)."""
+        return isinstance(self.sim, FetchQuestSim)
 
     def step(self, actions: np.ndarray) -> StreamStep:
         result = self.sim.step(actions)
@@ -81,12 +95,21 @@ class EpisodeStreams:
         self.history.push(result.states, new_episode=done)
         if done.any():
             self.z[done] = self.prior.sample(int(done.sum()))
-        return StreamStep(result.success, result.truncated, final_obs)
+        failure = done & ~result.success & ~result.truncated
+        return StreamStep(result.success, failure, result.truncated, final_obs)
 
     def state_dict(self) -> dict[str, np.ndarray]:
-        """Everything needed to continue these episodes exactly (arrays, for safetensors)."""
+        """What a checkpoint keeps of the streams (arrays, for safetensors).
+
+        Fetch-Quest: everything needed to continue these episodes exactly. The handover's robosuite
+        scenes cannot be saved cheaply, so only the prior's place is kept and a resumed run starts fresh
+        episodes (see ``load_state_dict``).
+        """
+        state = {"next_pivot": np.array([self.prior.next_pivot])}
+        if not self.resumes_exactly:
+            return state
         sim = self.sim
-        return {
+        return state | {
             "agents": sim.agents.copy(),
             "diamonds": sim.diamonds.copy(),
             "door_open": sim.door_open.copy(),
@@ -94,10 +117,19 @@ class EpisodeStreams:
             "steps": sim.steps.copy(),
             "history": self.history.buffer.copy(),
             "z": self.z.copy(),
-            "next_pivot": np.array([self.prior.next_pivot]),
         }
 
     def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
+        """Continue from ``state_dict()``; without saved episodes the current (fresh) ones go on."""
+        self.prior.next_pivot = int(state["next_pivot"][0])
+        if not self.resumes_exactly:
+            logger.info(
+                "The %d %s episodes in flight when the checkpoint was written cannot be restored; the "
+                "resumed run starts fresh episodes.",
+                self.sim.num_envs,
+                type(self.sim).__name__,
+            )
+            return
         sim = self.sim
         sim.agents[...] = state["agents"]
         sim.diamonds[...] = state["diamonds"]
@@ -106,7 +138,6 @@ class EpisodeStreams:
         sim.steps[...] = state["steps"]
         self.history.buffer[...] = state["history"]
         self.z[...] = state["z"]
-        self.prior.next_pivot = int(state["next_pivot"][0])
 
 
 @dataclass
@@ -119,6 +150,8 @@ class Rollout:
     log_probs: Tensor
     values: Tensor
     success: Tensor
+    failure: Tensor
+    """(T, N) the episode ended without success before the cap: nothing follows, as after a success."""
     truncated: Tensor
     bootstrap: Tensor
     """(T, N) value of the state a truncated episode stopped in (0 elsewhere): its return continues."""
@@ -127,8 +160,13 @@ class Rollout:
     rewards: Tensor | None = None
 
     @property
+    def terminated(self) -> Tensor:
+        """(T, N) the episode ended for good (success or failure): its return stops there."""
+        return self.success | self.failure
+
+    @property
     def done(self) -> Tensor:
-        return self.success | self.truncated
+        return self.terminated | self.truncated
 
     def flat(self, name: str) -> Tensor:
         """A (T, N, ...) field as (T*N, ...)."""
@@ -146,6 +184,7 @@ class Rollout:
             log_probs=torch.zeros(shape, device=device),
             values=torch.zeros(shape, device=device),
             success=torch.zeros(shape, dtype=torch.bool, device=device),
+            failure=torch.zeros(shape, dtype=torch.bool, device=device),
             truncated=torch.zeros(shape, dtype=torch.bool, device=device),
             bootstrap=torch.zeros(shape, device=device),
             last_value=torch.zeros(num_envs, device=device),

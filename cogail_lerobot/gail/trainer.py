@@ -3,15 +3,17 @@
     BC warm start (z ~ U(-1, 1))
     for each update:
         rollout        N self-play episodes in the batched simulator, z fixed per episode
-        discriminator  BCE + gradient penalty, expert vs. rollout (history, joint action)
-        reward         discriminator logit / running std of the discounted return
-        advantages     GAE; a truncated episode bootstraps from the state it stopped in
+        discriminator  BCE or least squares + gradient penalty, expert vs. rollout (history, joint action)
+        reward         discriminator score (logit or LS output) / running std of the discounted return
+        advantages     GAE; a success or failure ends the return, a truncation bootstraps from its state
         ppo            clipped surrogate + clipped value loss + L_z (rollouts) + L_a, classifier (expert)
         evaluate       replay the held-out demos now and then, keep the best checkpoint
-        checkpoint     LeRobot checkpoint dir + everything needed to resume exactly
+        checkpoint     LeRobot checkpoint dir + everything needed to resume
 
-LeRobot supplies the config, policy factory, processors and checkpoint layout; ``checkpoint.py`` adds
-the trainer's own state to it.
+The simulator is the run's ``--env.type`` (``simulators.py``): the 2D game in-process, or the robosuite
+handover in worker processes, which are ended when training stops, however it stops. LeRobot supplies
+the config, policy factory, processors and checkpoint layout; ``checkpoint.py`` adds the trainer's own
+state to it.
 """
 
 from __future__ import annotations
@@ -33,8 +35,8 @@ from torch import Tensor
 from tqdm.auto import tqdm
 
 from cogail_lerobot.data.recipes import build_dataset, default_root, load_recipe
-from cogail_lerobot.data.writer import load_split
-from cogail_lerobot.evaluation.replay import load_demo_actions, replay_evaluate
+from cogail_lerobot.data.writer import load_metadata, load_split
+from cogail_lerobot.evaluation.replay import ReplayDemos, load_replay_demos, replay_evaluate
 from cogail_lerobot.gail.checkpoint import (
     TrainState,
     load_training_checkpoint,
@@ -48,12 +50,11 @@ from cogail_lerobot.gail.expert import ExpertData, check_dataset_features, load_
 from cogail_lerobot.gail.losses import strategy_classifier_loss, strategy_reconstruction_loss, warm_start_loss
 from cogail_lerobot.gail.normalizer import ReturnScaler
 from cogail_lerobot.gail.rollout import EpisodeStreams, Rollout
+from cogail_lerobot.gail.simulators import open_simulator, training_env
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
 
 logger = logging.getLogger(__name__)
 
-DEFAULT_RECIPE = "fetch_quest"
-"""Recipe named in error messages when the config names none."""
 # Frames never enter the datasets' video decoder here; naming pyav keeps torchcodec from probing FFmpeg.
 _VIDEO_BACKEND = "pyav"
 
@@ -132,6 +133,7 @@ def collect_rollout(
         rollout.values[t] = policy.model.critic(obs, z).squeeze(-1)
         step = streams.step(actions.cpu().numpy())
         rollout.success[t] = torch.from_numpy(step.success)
+        rollout.failure[t] = torch.from_numpy(step.failure)
         rollout.truncated[t] = torch.from_numpy(step.truncated)
         if step.truncated.any():
             truncations.append((t, np.flatnonzero(step.truncated), step.final_obs))
@@ -184,23 +186,24 @@ def update_discriminator(
 
 @torch.no_grad()
 def discriminator_reward(disc: Discriminator, rollout: Rollout, scaler: ReturnScaler) -> Tensor:
-    """(T, N) rewards: the logit log D/(1-D) of every rollout sample, scaled by the return's spread."""
+    """(T, N) rewards: the discriminator's raw score of every rollout sample (the logit log D/(1-D) of
+    the BCE discriminator, the bounded output of the least-squares one), scaled by the return's spread."""
     steps, n = rollout.values.shape
-    logits = disc(rollout.flat("obs"), rollout.flat("actions")).view(steps, n)
-    scaled = scaler(logits.cpu().double().numpy(), rollout.done.cpu().numpy())
+    scores = disc(rollout.flat("obs"), rollout.flat("actions")).view(steps, n)
+    scaled = scaler(scores.cpu().double().numpy(), rollout.done.cpu().numpy())
     return torch.from_numpy(scaled).to(rollout.values.device)
 
 
 def compute_advantages(rollout: Rollout, gamma: float, gae_lambda: float) -> tuple[Tensor, Tensor]:
     """GAE advantages and value targets (T, N).
 
-    A success ends its return (nothing follows it); a truncation is only the step cap, so its return
-    goes on from the value of the state it stopped in. Neither lets the next episode's advantage leak
-    back across the boundary.
+    A success or a failure (the handover's dropped hammer) ends its return: nothing follows it. A
+    truncation is only the step cap, so its return goes on from the value of the state it stopped in.
+    None lets the next episode's advantage leak back across the boundary.
     """
     next_values = torch.cat([rollout.values[1:], rollout.last_value[None]])
     next_values = torch.where(rollout.truncated, rollout.bootstrap, next_values)
-    next_values = next_values.masked_fill(rollout.success, 0.0)
+    next_values = next_values.masked_fill(rollout.terminated, 0.0)
     deltas = rollout.rewards + gamma * next_values - rollout.values
     carry = (~rollout.done).float() * gamma * gae_lambda
     advantages = torch.zeros_like(deltas)
@@ -285,14 +288,15 @@ def co_gail_losses(
     obs, actions = expert.obs, expert.actions
     if config.lambda_z:
         terms["lz_loss"] = (config.lambda_z, strategy_reconstruction_loss(policy, mb["obs"], mb["z"], mean))
-    if config.lambda_a:
-        terms["la_loss"] = (config.lambda_a, policy.model.human_reconstruction_error(obs, actions))
     lambda_classifier = getattr(config, "lambda_classifier", 0.0)
+    if not (config.lambda_a or lambda_classifier):
+        return terms
+    # ψ's codes of the expert samples, shared by L_a and the classifier.
+    codes = policy.model.psi(obs, actions[:, : config.human_action_dim])
+    if config.lambda_a:
+        terms["la_loss"] = (config.lambda_a, policy.model.human_reconstruction_error(obs, actions, codes))
     if lambda_classifier:
-        terms["classifier_loss"] = (
-            lambda_classifier,
-            strategy_classifier_loss(policy, obs, actions, expert.labels),
-        )
+        terms["classifier_loss"] = (lambda_classifier, strategy_classifier_loss(policy, codes, expert.labels))
     return terms
 
 
@@ -314,55 +318,62 @@ def _train(cfg: GailTrainConfig) -> TrainResult:
     if cfg.seed is not None:
         set_seed(cfg.seed)
     seconds: dict[str, float] = defaultdict(float)
+    env = training_env(cfg.env)
     dataset = prepare_dataset(cfg)
     needs_labels = bool(getattr(cfg.policy, "lambda_classifier", 0.0))
-    check_dataset_features(dataset, needs_labels, cfg.policy.type, cfg.dataset_recipe or DEFAULT_RECIPE)
-    split = _dataset_split(dataset)
+    check_dataset_features(dataset, needs_labels, cfg.policy.type, cfg.dataset_recipe or env.recipe, env)
+    split = _dataset_split(dataset, getattr(cfg.env, "role", None))
 
     policy = make_policy(cfg.policy, ds_meta=dataset.meta)
     policy.config.check_raw_units(f"The {policy.config.type} policy")
     preprocessor, postprocessor = _make_processors(cfg, dataset)
     history, device = policy.config.history, policy.model.log_std.device
     expert = load_expert_data(dataset, split["train"], history, needs_labels).to(device)
-    heldout = split.get("heldout", [])[: cfg.eval_episodes or None]
-    demos = load_demo_actions(dataset, heldout) if heldout else []
+    heldout = _spread(split.get("heldout", []), cfg.eval_episodes)
+    demos = load_replay_demos(dataset, heldout, env) if heldout else None
     logger.info(
-        "%s on %s: %d expert samples from %d train episodes, %d held-out episodes for replay",
+        "%s on %s in %s: %d expert samples from %d train episodes, %d held-out episodes for replay",
         cfg.policy.type,
         dataset.repo_id,
+        env.name,
         len(expert),
         len(split["train"]),
-        len(demos),
+        len(demos or ()),
     )
 
     seed = cfg.seed if cfg.seed is not None else int(np.random.SeedSequence().entropy % 2**63)
     generator = torch.Generator().manual_seed(seed)
     rng = np.random.default_rng(seed)
-    disc = Discriminator(history * policy.config.state_dim, policy.config.action_dim, cfg.disc_hidden)
+    disc = Discriminator(
+        history * policy.config.state_dim, policy.config.action_dim, cfg.disc_hidden, cfg.disc_loss
+    )
     optimizers = {
         "policy": _build_optimizer(cfg.optimizer, policy.get_optim_params()),
         "discriminator": torch.optim.Adam(disc.to(device).parameters(), lr=cfg.disc_lr, fused=True),
     }
-    streams = EpisodeStreams(cfg.num_envs, history, policy.config.latent_dim, rng)
     scaler = ReturnScaler(cfg.num_envs, cfg.gamma)
-    state = TrainState(policy, disc, optimizers, streams, scaler, generator, rng)
 
-    if cfg.resume:
-        load_training_checkpoint(cfg.checkpoint_path, state)
-        logger.info("Resumed from %s at update %d/%d", cfg.checkpoint_path, state.update, cfg.steps)
-    else:
-        clock = time.perf_counter()
-        loss = bc_warm_start(policy, optimizers["policy"], expert, cfg.bc_epochs, cfg.batch_size, generator)
-        seconds["bc"] += time.perf_counter() - clock
-        logger.info("Behaviour cloning: %d epochs, final loss %.4f", cfg.bc_epochs, loss)
+    with open_simulator(env, cfg.env, cfg.num_envs, seed) as sim:
+        streams = EpisodeStreams(sim, history, policy.config.latent_dim, rng)
+        state = TrainState(policy, disc, optimizers, streams, scaler, generator, rng)
+        if cfg.resume:
+            load_training_checkpoint(cfg.checkpoint_path, state)
+            logger.info("Resumed from %s at update %d/%d", cfg.checkpoint_path, state.update, cfg.steps)
+        else:
+            clock = time.perf_counter()
+            loss = bc_warm_start(
+                policy, optimizers["policy"], expert, cfg.bc_epochs, cfg.batch_size, generator
+            )
+            seconds["bc"] += time.perf_counter() - clock
+            logger.info("Behaviour cloning: %d epochs, final loss %.4f", cfg.bc_epochs, loss)
 
-    result = TrainResult(cfg.output_dir, state.update, state.update * cfg.steps_per_update, None, None)
-    if policy.config.uses_gail:
-        _gail_updates(cfg, state, expert, demos, (preprocessor, postprocessor), seconds, result)
-    else:
-        state.update = cfg.steps
-        _evaluate(cfg, state, demos, preprocessor, postprocessor, seconds)
-        result.last_checkpoint = _checkpoint(cfg, state, preprocessor, postprocessor, seconds)
+        result = TrainResult(cfg.output_dir, state.update, state.update * cfg.steps_per_update, None, None)
+        if policy.config.uses_gail:
+            _gail_updates(cfg, state, expert, demos, (preprocessor, postprocessor), seconds, result)
+        else:
+            state.update = cfg.steps
+            _evaluate(cfg, state, demos, preprocessor, postprocessor, seconds)
+            result.last_checkpoint = _checkpoint(cfg, state, preprocessor, postprocessor, seconds)
     if cfg.policy.push_to_hub:
         policy.push_model_to_hub(cfg)
         preprocessor.push_to_hub(cfg.policy.repo_id)
@@ -454,6 +465,7 @@ def _one_update(
     ended = rollout.done.sum().item()
     return {
         "selfplay_success": rollout.success.sum().item() / ended if ended else 0.0,
+        "selfplay_failure": rollout.failure.sum().item() / ended if ended else 0.0,
         "selfplay_episodes": float(ended),
         "reward": rollout.rewards.mean().item(),
         **disc_info,
@@ -471,10 +483,11 @@ def prepare_dataset(cfg: GailTrainConfig) -> LeRobotDataset:
     root = Path(cfg.dataset.root).expanduser() if cfg.dataset.root else default_root(repo_id)
     if not (root / "meta" / "info.json").is_file():
         if cfg.dataset_recipe is None:
+            name = training_env(cfg.env).recipe
             raise FileNotFoundError(
-                f"Dataset {repo_id!r} not found at {root}. Build it first (`cogail dataset build "
-                f"{DEFAULT_RECIPE} --root {root}`), or name a recipe with dataset_recipe=<name> so that "
-                "`cogail train` builds it."
+                f"Dataset {repo_id!r} not found at {root}. Build it first (`cogail dataset build {name} "
+                f"--root {root}`), or name a recipe with dataset_recipe=<name> so that `cogail train` builds "
+                "it."
             )
         recipe = load_recipe(cfg.dataset_recipe)
         print(f"Dataset {repo_id!r} not found at {root}: building it from recipe {recipe.name!r} first.")
@@ -482,7 +495,9 @@ def prepare_dataset(cfg: GailTrainConfig) -> LeRobotDataset:
     return LeRobotDataset(repo_id, root=root, video_backend=_VIDEO_BACKEND)
 
 
-def _dataset_split(dataset: LeRobotDataset) -> dict[str, list[int]]:
+def _dataset_split(dataset: LeRobotDataset, role: int | None) -> dict[str, list[int]]:
+    """The dataset's split; with a fixed ``role`` (the handover's ``--env.role``) only the episodes of that
+    role, since the rollouts never play the other one."""
     try:
         split = load_split(dataset.root)
     except FileNotFoundError:
@@ -492,9 +507,27 @@ def _dataset_split(dataset: LeRobotDataset) -> dict[str, list[int]]:
             dataset.meta.total_episodes,
         )
         return {"train": list(range(dataset.meta.total_episodes))}
+    where = f"Dataset {dataset.repo_id!r} at {dataset.root}"
+    if role is not None:
+        in_role = {r["episode_index"] for r in load_metadata(dataset.root)["episodes"] if r["role"] == role}
+        split = {name: [e for e in episodes if e in in_role] for name, episodes in split.items()}
+        if not split.get("train"):
+            raise ValueError(
+                f"{where} has no train episodes of role {role}; train both roles with --env.role=null, or "
+                f"use a dataset that demonstrates role {role}."
+            )
+        logger.info("--env.role=%d: training on and replaying the episodes of that role only", role)
     if not split.get("train"):
-        raise ValueError(f"Dataset {dataset.repo_id!r} at {dataset.root} has no episodes in its train split.")
+        raise ValueError(f"{where} has no episodes in its train split.")
     return split
+
+
+def _spread(episodes: list[int], count: int) -> list[int]:
+    """``count`` of ``episodes`` evenly spaced (all for 0): the recipes list a split role by role and
+    strategy by strategy, so its first ``count`` would cover only the first of them."""
+    if not count or count >= len(episodes):
+        return episodes
+    return [episodes[i] for i in np.linspace(0, len(episodes) - 1, count).round().astype(int)]
 
 
 def _make_processors(cfg: GailTrainConfig, dataset: LeRobotDataset):
@@ -503,12 +536,14 @@ def _make_processors(cfg: GailTrainConfig, dataset: LeRobotDataset):
     return make_pre_post_processors(cfg.policy, dataset_stats=dataset.meta.stats)
 
 
-def _evaluate(cfg, state: TrainState, demos, preprocessor, postprocessor, seconds) -> float | None:
+def _evaluate(
+    cfg, state: TrainState, demos: ReplayDemos | None, preprocessor, postprocessor, seconds
+) -> float | None:
     """Replay the held-out demos; a new best success rate also becomes ``checkpoints/best``."""
     if not demos:
         return None
     clock = time.perf_counter()
-    success = replay_evaluate(state.policy, demos).success_rate
+    success = replay_evaluate(state.policy, demos, env_config=cfg.env).success_rate
     if success > state.best_success:
         state.best_success = success
         save_best_checkpoint(cfg, state, success, preprocessor, postprocessor)

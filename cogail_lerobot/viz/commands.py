@@ -1,8 +1,9 @@
 """``cogail viz``: play dataset episodes, policy rollouts and the strategy space back in rerun.
 
     cogail viz dataset --dataset.root=DIR [--episode N ... | --split NAME]
-    cogail viz rollout --policy.path=CKPT [--partner self|replay|scripted] [--episodes N] [--dataset.root=DIR]
-                       [--env fetch_quest|handover] [--role 0|1] [--max_steps N]
+    cogail viz rollout --policy.path=CKPT [--partner self|replay|scripted] [--episodes N] [--seed S]
+                       [--env fetch_quest|handover] [--role 0|1] [--max_steps N] [--strategy S ...]
+                       [--dataset.root=DIR [--episode N ... | --split NAME]]
     cogail viz latent  --policy.path=CKPT --dataset.root=DIR [--split heldout]
 
 Each writes an .rrd file by default (``--save FILE.rrd``, or a default name in ``--output-dir``, the
@@ -23,10 +24,12 @@ if TYPE_CHECKING:
 
     from cogail_lerobot.viz.dataset import EpisodeFrames
     from cogail_lerobot.viz.recording import Output
+    from cogail_lerobot.viz.rollout import ReplayDemo
+    from cogail_lerobot.viz.scenes import Scene
 
 EXIT_BAD_INPUT = 2
 ROLLOUT_ENVS = ("fetch_quest", "handover")
-"""Environments rollouts can run in; the handover plays self-play only."""
+"""Environments rollouts can run in."""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -55,8 +58,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="live policy rollouts in the simulator: the scene, z, ψ's estimate, reward, success",
         description="Run a checkpoint in the batched simulator and record its episodes. Partners: self "
         "(the policy plays both agents, z drawn from the prior), replay (the human replays held-out demos "
-        "and ψ infers z every step, as in the replay evaluation), scripted (the scripted demonstrator as "
-        "the human; not available yet).",
+        "from their own first scenes and ψ infers z every step, as in the replay evaluation), scripted "
+        "(the scripted demonstrator's human plays alone, closed-loop, and ψ infers z from its actions).",
     )
     _add_policy(rollout)
     rollout.add_argument(
@@ -73,14 +76,37 @@ def build_parser() -> argparse.ArgumentParser:
         "--role",
         type=int,
         choices=(0, 1),
-        help="handover only: who gives, 0 the human or 1 the robot (default: 0)",
+        help="handover only: who gives, 0 the human or 1 the robot (default: 0; a replay takes each demo's)",
     )
     rollout.add_argument("--max_steps", type=int, default=300, help="episode step cap (default: %(default)s)")
-    rollout.add_argument("--seed", type=int, default=0, help="seed of the self-play codes z (default: 0)")
-    _add_dataset(rollout, required=False)
     rollout.add_argument(
-        "--split", default="heldout", help="split the replayed demos come from (default: heldout)"
+        "--seed",
+        type=int,
+        default=0,
+        help="seed of the self-play codes z; with --partner scripted, episode i's partner draws its "
+        "variation (and its handover scene) from seed SEED + i (default: 0; the recipes' demonstrations "
+        "use seeds from 0 on, so pick e.g. 1000000000 for a partner the policy never saw)",
     )
+    rollout.add_argument(
+        "--strategy",
+        dest="strategies",
+        type=int,
+        nargs="+",
+        metavar="S",
+        help="--partner scripted: the partner's strategy per episode, cycled over the episodes "
+        "(default: 0 1 2 3)",
+    )
+    _add_dataset(rollout, required=False)
+    demos = rollout.add_mutually_exclusive_group()
+    demos.add_argument(
+        "--episode",
+        dest="demo_episodes",
+        type=int,
+        nargs="+",
+        metavar="N",
+        help="--partner replay: replay these dataset episodes (default: the first --episodes of --split)",
+    )
+    demos.add_argument("--split", help="split the replayed demos come from (default: heldout)")
     rollout.add_argument(
         "--discriminator",
         type=Path,
@@ -183,16 +209,20 @@ def _rollout(args: argparse.Namespace, policy, root: Path | None) -> str:
 
     if args.role is not None and args.env != "handover":
         raise ValueError(f"--role picks the handover's giver; --env {args.env} has no roles. Drop --role.")
+    if args.role is not None and args.partner == "replay":
+        raise ValueError("--role is each replayed demo's own (its role label); drop --role.")
+    if args.strategies is not None and args.partner != "scripted":
+        raise ValueError(
+            "--strategy sets the scripted partner's strategies; pass it with --partner scripted."
+        )
+    if (args.demo_episodes is not None or args.split is not None) and args.partner != "replay":
+        raise ValueError("--episode and --split pick the demos to replay; pass them with --partner replay.")
     policy = check_policy(policy, str(args.policy_path), args.env)
     config = policy.config
     # fps None: the env's own control rate, unless a replayed dataset says otherwise.
-    demos, demo_indices, fps = None, None, None
-    if args.partner == "replay" and args.env != "handover":
-        if root is None:
-            raise ValueError("--partner replay replays a dataset's demos: pass --dataset.root=DIR.")
-        dataset, frames = _split_episodes(root, args.split)
-        frames = frames[: args.episodes]
-        demos, demo_indices, fps = [f.actions for f in frames], [f.index for f in frames], dataset.meta.fps
+    demos, fps = None, None
+    if args.partner == "replay":
+        demos, fps = _replay_demos(args, root)
     disc_path = args.discriminator or find_discriminator(args.policy_path)
     disc = None
     if disc_path is not None:
@@ -203,12 +233,12 @@ def _rollout(args: argparse.Namespace, policy, root: Path | None) -> str:
         args.partner,
         args.episodes,
         demos,
-        demo_indices,
         seed=args.seed,
         discriminator=disc,
         max_steps=args.max_steps,
         env=args.env,
         role=args.role or 0,
+        strategies=args.strategies,
     )
     env_tag = "" if args.env == "fetch_quest" else f"{args.env}_"
     output, path = _output(args, f"rollout_{env_tag}{config.type}_{args.partner}.rrd")
@@ -224,6 +254,47 @@ def _rollout(args: argparse.Namespace, policy, root: Path | None) -> str:
     record_rollouts(episodes, output, app_id, describe, fps, args.env)
     wins = sum(e.success for e in episodes)
     return _done(f"{len(episodes)} rollout(s) with partner {args.partner}, {wins} successful", path)
+
+
+def _replay_demos(args: argparse.Namespace, root: Path | None) -> tuple[list[ReplayDemo], float]:
+    """The dataset episodes to replay (``--episode``, else the first ``--episodes`` of ``--split``) and the
+    dataset's frame rate, after checking that they are episodes of ``--env``."""
+    from cogail_lerobot.viz.dataset import load_episodes, select_episodes
+    from cogail_lerobot.viz.rollout import ReplayDemo
+
+    if root is None:
+        raise ValueError("--partner replay replays a dataset's demos: pass --dataset.root=DIR.")
+    dataset, scene = _open_viz_dataset(root)
+    if scene.name != args.env:
+        raise ValueError(
+            f"Dataset at {root} holds {scene.name} episodes, but the rollouts run in --env {args.env}; pass "
+            f"--env {scene.name} with a checkpoint trained there, or a {args.env} dataset."
+        )
+    total = dataset.meta.total_episodes
+    if args.demo_episodes is not None:
+        indices = select_episodes(root, total, args.demo_episodes, None)
+    else:
+        indices = select_episodes(root, total, None, args.split or "heldout")[: args.episodes]
+    frames = load_episodes(dataset, root, indices)
+    if args.env == "handover":
+        unseeded = [f.index for f in frames if not isinstance(f.info["source id"], int)]
+        if unseeded:
+            raise ValueError(
+                f"Dataset at {root} does not record the seeds of episodes {unseeded[:5]} (meta/cogail.json), "
+                "which a handover replay needs to set up their first scenes; rebuild it with "
+                "`cogail dataset build`."
+            )
+    demos = [
+        ReplayDemo(
+            index=f.index,
+            actions=f.actions,
+            strategy=int(f.strategy[0]),
+            role=int(f.role[0]),
+            seed=f.info["source id"] if isinstance(f.info["source id"], int) else -1,
+        )
+        for f in frames
+    ]
+    return demos, dataset.meta.fps
 
 
 def _latent(args: argparse.Namespace, policy, root: Path) -> str:
@@ -245,13 +316,20 @@ def _latent(args: argparse.Namespace, policy, root: Path) -> str:
 
 def _split_episodes(root: Path, split: str) -> tuple[LeRobotDataset, list[EpisodeFrames]]:
     """The dataset at ``root`` and every episode of ``split``, checked for the features the views read."""
-    from cogail_lerobot.data.writer import open_dataset
-    from cogail_lerobot.viz.dataset import check_features, load_episodes, select_episodes
+    from cogail_lerobot.viz.dataset import load_episodes, select_episodes
 
-    dataset = open_dataset(root)
-    check_features(dataset, f"Dataset at {root}")
+    dataset, _ = _open_viz_dataset(root)
     indices = select_episodes(root, dataset.meta.total_episodes, None, split)
     return dataset, load_episodes(dataset, root, indices)
+
+
+def _open_viz_dataset(root: Path) -> tuple[LeRobotDataset, Scene]:
+    """The dataset at ``root`` and the scene of its task, checked for the features the views read."""
+    from cogail_lerobot.data.writer import open_dataset
+    from cogail_lerobot.viz.dataset import check_features
+
+    dataset = open_dataset(root)
+    return dataset, check_features(dataset, f"Dataset at {root}")
 
 
 def _load_policy(args: argparse.Namespace):

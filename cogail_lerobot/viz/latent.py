@@ -14,11 +14,10 @@ from collections.abc import Sequence
 
 import numpy as np
 import rerun as rr
-import torch
-from lerobot.utils.constants import OBS_STATE
 from torch import nn
 
-from cogail_lerobot.policies.cogail.modeling_cogail import OBS_STATE_IS_PAD, CogailPolicy
+from cogail_lerobot.evaluation.codes import history_windows, psi_codes  # noqa: F401  (re-exported)
+from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
 from cogail_lerobot.viz.blueprint import latent_blueprint
 from cogail_lerobot.viz.dataset import EpisodeFrames
 from cogail_lerobot.viz.recording import ENTITY_INFO, Output, frame_times, log_info, open_recording
@@ -33,16 +32,6 @@ STRATEGY_COLORS = (
     (70, 240, 240),
 )
 _POINT_RADIUS, _MARKER_RADIUS = 0.012, 0.04
-
-
-def history_windows(states: np.ndarray, history: int) -> tuple[np.ndarray, np.ndarray]:
-    """(T, K, S) state windows ending at each frame, oldest first, and the (T, K) mask of padded frames."""
-    length, dim = states.shape
-    padded = np.concatenate([np.zeros((history - 1, dim), dtype=states.dtype), states])
-    windows = np.lib.stride_tricks.sliding_window_view(padded, history, axis=0).transpose(0, 2, 1)
-    # Frame j of the window ending at t is frame t - K + 1 + j, before the episode start when negative.
-    pad = np.arange(length)[:, None] + np.arange(history)[None] < history - 1
-    return np.ascontiguousarray(windows), pad
 
 
 def check_latent(policy: nn.Module, where: str) -> CogailPolicy:
@@ -60,25 +49,6 @@ def check_latent(policy: nn.Module, where: str) -> CogailPolicy:
             "codes (the paper's setting, latent_dim = 2)."
         )
     return policy
-
-
-@torch.no_grad()
-def psi_codes(policy: CogailPolicy, episodes: Sequence[EpisodeFrames]) -> list[np.ndarray]:
-    """(T_e, d) ψ codes of every frame of each episode, all frames in one batch."""
-    config, model = policy.config, policy.model
-    was_training = policy.training
-    policy.eval()
-    windows, pads = zip(*(history_windows(e.states, config.history) for e in episodes), strict=True)
-    device = model.log_std.device
-    batch = {
-        OBS_STATE: torch.from_numpy(np.concatenate(windows)).to(device),
-        OBS_STATE_IS_PAD: torch.from_numpy(np.concatenate(pads)).to(device),
-    }
-    obs = policy.history_from_batch(batch)
-    human = np.concatenate([e.actions[:, : config.human_action_dim] for e in episodes])
-    codes = model.psi(obs, torch.from_numpy(human).to(device=device, dtype=obs.dtype)).cpu().numpy()
-    policy.train(was_training)
-    return np.split(codes, np.cumsum([len(e) for e in episodes])[:-1])
 
 
 def record_latent(

@@ -2,24 +2,27 @@
 
 All episodes run together in one batched simulator: ``FetchQuestSim`` for 2D-Fetch-Quest, or
 ``HandoverVectorSim`` (one worker process per episode) for the robosuite handover. The robot always acts
-with the policy mean. Who plays the human is the partner:
+with the policy mean. Who plays the human is the partner (``play_rollouts`` takes any ``Partner``):
 
 - ``self``: the policy plays both halves with one z per episode drawn from its prior U(-1, 1)^d; ψ's
   estimate from the human half it just chose shows how well the code can be read back (what L_z trains).
 - ``replay``: the human half replays a held-out demo's actions open-loop and ψ infers z at every step
   from the history and that action (DESIGN §8, the replay evaluation); an episode ends at success, at
-  the end of its demo or at the step cap. Fetch-Quest only: replaying handover demos open-loop is not
-  wired up yet.
-- ``scripted``: not available. The scripted demonstrator (``experts.fetch_quest.demonstrate``) plays
-  both agents together: its human waits on gates tied to its own scripted robot, and it has no public
-  way to act for the human alone against another robot.
+  the end of its demo or at the step cap. A handover replay starts from its demo's own scene, set up
+  again from the demo's role and seed, as the replay evaluation does.
+- ``scripted``: the scripted demonstrator's human plays alone (``experts.<env>.ScriptedHuman``),
+  closed-loop on the game, and ψ infers z from its action as in replay; its strategy is recorded as a
+  time series beside the codes. Episode e's partner draws its variation from seed ``seed + e``. The
+  handover's scripted arm reads its simulation (contacts, the hammer's size), so those episodes run in
+  this process, one after the other, each scene drawn from its partner's seed as in the demonstrations.
 
 The scene shows the state before every action plus the state the last action reached, so an episode
 of L steps has L + 1 scene frames and L frames of actions, codes and reward. A handover episode also
-ends when the hammer drops. Its scene draws the table on the side of the fixed ``role``'s giver; the
-handover point is left out, as a self-play code is no strategy label. The reward is the GAIL
-discriminator's logit, logged when the checkpoint comes with a discriminator (see
-``find_discriminator``); without one the reward plot stays empty and the episode's table says so.
+ends when the hammer drops. Its scene draws the table on the side of the episode's giver, and the
+strategy's handover point where the partner has a strategy (a replayed demo's label); a self-play code
+is no strategy label. The reward is the GAIL discriminator's logit, logged when the checkpoint comes
+with a discriminator (see ``find_discriminator``); without one the reward plot stays empty and the
+episode's table says so.
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 import rerun as rr
@@ -41,7 +44,7 @@ from cogail_lerobot.envs.fetch_quest.gym_env import FPS
 from cogail_lerobot.envs.fetch_quest.layout import ACTION_NAMES, MAX_STEPS, STATE_NAMES
 from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim, StateHistory
 from cogail_lerobot.envs.handover import state as handover_state
-from cogail_lerobot.experts.fetch_quest import TASK
+from cogail_lerobot.experts.fetch_quest import TASK, ScriptedHuman
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy, uniform_codes
 from cogail_lerobot.viz.blueprint import SCENE, episode_layout, episodes_blueprint
 from cogail_lerobot.viz.recording import (
@@ -55,16 +58,20 @@ from cogail_lerobot.viz.recording import (
     open_recording,
 )
 from cogail_lerobot.viz.scene_handover import TABLE_COLOR, TABLE_HALF_SIZE, table_centre
-from cogail_lerobot.viz.scenes import SCENES
+from cogail_lerobot.viz.scenes import SCENES, LabelledScene
 
 if TYPE_CHECKING:
     from cogail_lerobot.envs.handover.vector import HandoverVectorSim
+    from cogail_lerobot.experts.handover import ScriptedHuman as HandoverScriptedHuman
+    from cogail_lerobot.gail.simulators import Simulator
 
 PARTNERS = ("self", "replay", "scripted")
 ACTION_GROUP = "action"
 LATENT_GROUP = "latent"
 REWARD_GROUP = "reward"
+PARTNER_GROUP = "partner"
 ROLLOUT_SERIES = ((ACTION_GROUP, "action"), (LATENT_GROUP, "z and ψ's estimate"), (REWARD_GROUP, "reward"))
+PARTNER_SERIES = (PARTNER_GROUP, "partner's strategy")
 
 
 @dataclass(frozen=True)
@@ -111,6 +118,11 @@ class RolloutEpisode:
     """Dataset episode whose human actions were replayed."""
     role: int | None = None
     """Handover: who gave (0 the human, 1 the robot); None in 2D-Fetch-Quest."""
+    partner_strategy: np.ndarray | None = None
+    """(L,) strategy the partner played at each step (the scripted human's, a replayed demo's label);
+    None in self-play."""
+    partner_seed: int | None = None
+    """Seed of the scripted partner's variation (and of its handover scene)."""
 
     def __len__(self) -> int:
         return len(self.actions)
@@ -173,95 +185,192 @@ def load_discriminator(path: Path, obs_dim: int, action_dim: int) -> nn.Module:
     return disc.eval()
 
 
+class Partner(Protocol):
+    """Plays the human half of N batched episodes, reading the game before each step.
+
+    The protocol of ``evaluation.interactive.Partner``, over either simulator. A partner may also have
+    ``strategies`` ((N,) the strategy each episode plays now, recorded every step) and ``lengths`` ((N,)
+    steps it has actions for; an episode ends there)."""
+
+    def act(self, sim: Simulator, obs: np.ndarray) -> np.ndarray:
+        """(N, A_H) human actions for the sim's current state; ``obs`` is the (N, K*S) history."""
+        ...
+
+
+class ReplayHuman:
+    """The human half of recorded demos, open-loop: step t of episode e plays demo e's action t."""
+
+    def __init__(self, demos: Sequence[np.ndarray], human_dim: int, strategies: Sequence[int] | None = None):
+        self.lengths = np.array([len(d) for d in demos], dtype=np.int64)
+        self.actions = np.zeros((int(self.lengths.max()), len(demos), human_dim), dtype=np.float32)
+        for e, demo in enumerate(demos):
+            self.actions[: len(demo), e] = demo[:, :human_dim]
+        self.strategies = None if strategies is None else np.asarray(strategies, dtype=np.int64)
+        """(N,) each demo's strategy label, when known."""
+        self._rows = np.arange(len(demos))
+
+    def act(self, sim: Simulator, obs: np.ndarray) -> np.ndarray:
+        # Past its end (an episode the simulator restarted) a demo repeats its last action, unrecorded.
+        return self.actions[np.minimum(sim.steps, self.lengths - 1), self._rows]
+
+
+class ScriptedPartner:
+    """A scripted human, either env's ``experts.<env>.ScriptedHuman``, as a ``Partner``: closed-loop on
+    the game, reading only the state of the simulation."""
+
+    def __init__(self, human: ScriptedHuman | HandoverScriptedHuman):
+        self.human = human
+
+    @property
+    def strategies(self) -> np.ndarray:
+        return np.asarray(self.human.strategies)
+
+    def act(self, sim: Simulator, obs: np.ndarray) -> np.ndarray:
+        return self.human.act(sim)
+
+
+@dataclass(frozen=True)
+class ReplayDemo:
+    """One dataset episode whose human half is replayed."""
+
+    index: int
+    actions: np.ndarray
+    """(T, A) recorded joint actions."""
+    strategy: int
+    role: int
+    seed: int
+    """The demonstration's ``source_id``: the seed its handover scene was drawn from."""
+
+
 @torch.no_grad()
 def run_rollouts(
     policy: CogailPolicy,
     partner: str,
     num_episodes: int = 4,
-    demos: Sequence[np.ndarray] | None = None,
-    demo_indices: Sequence[int] | None = None,
+    demos: Sequence[ReplayDemo] | None = None,
     seed: int = 0,
     discriminator: nn.Module | None = None,
     max_steps: int | None = None,
     env: str = "fetch_quest",
     role: int = 0,
     hard_reset: bool = True,
+    strategies: Sequence[int] | None = None,
 ) -> list[RolloutEpisode]:
-    """Play ``num_episodes`` self-play episodes, or one replay per demo in ``demos``, all batched.
+    """Play the rollouts of ``partner``, all batched: ``num_episodes`` of self-play or with the scripted
+    human, or one replay per demo in ``demos``.
 
-    ``max_steps`` defaults to the env's episode cap; ``role`` (who gives) and ``hard_reset`` (a new
-    hammer size per episode) are the handover's."""
+    ``seed`` seeds the self-play codes, or is the first scripted partner's noise seed (episode e plays
+    ``seed + e``, strategy ``strategies[e % len(strategies)]``, default cycling over all four).
+    ``max_steps`` defaults to the env's episode cap; ``role`` (who gives, except in replays, which take
+    each demo's) and ``hard_reset`` (a new hammer size per episode) are the handover's."""
     max_steps = check_env(env).max_steps if max_steps is None else max_steps
     if max_steps < 1:
         raise ValueError(f"--max_steps must be at least 1, got {max_steps}.")
     if partner not in PARTNERS:
         raise ValueError(f"Unknown partner {partner!r}; choose one of {PARTNERS}.")
-    if partner == "scripted":
-        raise ValueError(
-            "--partner scripted is not available: the scripted demonstrator "
-            "(cogail_lerobot.experts.fetch_quest.demonstrate) plays both agents together and cannot act "
-            "for the human alone against the policy's robot. Use --partner replay (held-out demos as the "
-            "human) or --partner self."
-        )
-    replay = partner == "replay"
-    if replay and env == "handover":
-        raise ValueError(
-            "--partner replay is not available for --env handover yet; use --partner self (the policy "
-            "plays both arms)."
-        )
-    if replay and not demos:
+    if partner == "replay" and not demos:
         raise ValueError("--partner replay needs demonstrations to replay: pass --dataset.root=DIR.")
-    if not replay and num_episodes < 1:
+    if partner != "replay" and num_episodes < 1:
         raise ValueError(f"--episodes must be at least 1, got {num_episodes}.")
+    n = len(demos) if partner == "replay" else num_episodes
+    players: Partner | None = None
+    # Each partner's seed also draws its handover scene; self-play has none.
+    seeds, roles = None, [role] * n
+    if partner == "replay":
+        players = ReplayHuman(
+            [d.actions for d in demos], policy.config.human_action_dim, [d.strategy for d in demos]
+        )
+        roles = [d.role for d in demos]
+        seeds = np.array([d.seed for d in demos], dtype=np.int64)
+    elif partner == "scripted":
+        seeds = seed + np.arange(n)
+        players = _scripted_partner(env, n, seeds, strategies)
     was_training = policy.training
     policy.eval()
-    n = len(demos) if replay else num_episodes
-    sim = _make_sim(env, n, max_steps, role, hard_reset)
+    # The scripted handover human reads the simulations, so they run in this process.
+    sim = _make_sim(env, n, max_steps, roles, hard_reset, in_process=partner == "scripted")
     try:
-        return _play(policy, sim, replay, n, demos, demo_indices, seed, discriminator, max_steps)
+        # A handover episode with a partner starts from the scene of the partner's seed, as the
+        # demonstrations did (a replayed demo: its own scene); Fetch-Quest has one layout.
+        with_scenes = seeds is not None and env == "handover"
+        first = _demo_scenes(sim, seeds, roles) if with_scenes else sim.reset()
+        episodes = play_rollouts(policy, sim, players, first, seed, discriminator, max_steps)
     finally:
         # The handover's workers are processes that must be ended; FetchQuestSim holds nothing to close.
         if hasattr(sim, "close"):
             sim.close()
         policy.train(was_training)
+    for e, episode in enumerate(episodes):
+        if partner == "replay":
+            episode.demo = demos[e].index
+        elif partner == "scripted":
+            episode.partner_seed = seed + e
+    return episodes
+
+
+def _scripted_partner(
+    env: str, n: int, seeds: np.ndarray, strategies: Sequence[int] | None
+) -> ScriptedPartner:
+    """The env's scripted human for ``n`` episodes, strategies cycled over ``strategies`` (default: all)."""
+    if env == "handover":
+        # Imported here: the handover's demonstrators load robosuite.
+        from cogail_lerobot.experts import handover as experts
+    else:
+        from cogail_lerobot.experts import fetch_quest as experts
+    chosen = list(range(experts.NUM_STRATEGIES)) if strategies is None else list(strategies)
+    return ScriptedPartner(
+        experts.ScriptedHuman(np.array([chosen[e % len(chosen)] for e in range(n)]), seeds)
+    )
 
 
 def _make_sim(
-    env: str, n: int, max_steps: int, role: int, hard_reset: bool
+    env: str, n: int, max_steps: int, roles: Sequence[int], hard_reset: bool, in_process: bool = False
 ) -> FetchQuestSim | HandoverVectorSim:
     if env == "handover":
         from cogail_lerobot.envs.handover.task import check_role
         from cogail_lerobot.envs.handover.vector import HandoverVectorSim
 
-        return HandoverVectorSim(n, roles=check_role(role), max_steps=max_steps, hard_reset=hard_reset)
+        roles = [check_role(r) for r in roles]
+        return HandoverVectorSim(
+            n, roles=roles, max_steps=max_steps, hard_reset=hard_reset, in_process=in_process
+        )
     return FetchQuestSim(n, max_steps=max_steps)
 
 
-def _play(
+def _demo_scenes(sim: HandoverVectorSim, seeds: np.ndarray, roles: Sequence[int]) -> np.ndarray:
+    """The handover scenes a demonstrator starts from with these roles and seeds."""
+    from cogail_lerobot.gail.simulators import HANDOVER
+
+    return HANDOVER.start_scenes(sim, seeds, np.asarray(roles, dtype=np.int64))
+
+
+def play_rollouts(
     policy: CogailPolicy,
-    sim: FetchQuestSim | HandoverVectorSim,
-    replay: bool,
-    n: int,
-    demos: Sequence[np.ndarray] | None,
-    demo_indices: Sequence[int] | None,
-    seed: int,
-    discriminator: nn.Module | None,
-    max_steps: int,
+    sim: Simulator,
+    partner: Partner | None,
+    first_states: np.ndarray,
+    seed: int = 0,
+    discriminator: nn.Module | None = None,
+    max_steps: int = MAX_STEPS,
 ) -> list[RolloutEpisode]:
+    """Record one episode per simulated env, from ``first_states``, with ``partner`` as the human.
+
+    Whatever plays the human moves first: ψ infers z from the history and the partner's action of the
+    step, and the robot plays the actor's mean for that z. Without a partner the policy plays both halves
+    for one z per episode from its prior U(-1, 1)^d (drawn from ``seed``) and ψ's estimate is read back
+    from the human half it chose. An episode ends at success, failure, the step cap, or the end of the
+    partner's ``lengths``.
+    """
     config, model = policy.config, policy.model
-    device, a_h = model.log_std.device, config.human_action_dim
+    device, a_h, n = model.log_std.device, config.human_action_dim, sim.num_envs
     history = StateHistory(n, config.history, config.state_dim)
-    history.reset(sim.reset())
-    if replay:
-        demo_lengths = np.array([len(d) for d in demos])
-        horizon = int(min(demo_lengths.max(), max_steps))
-        human = np.zeros((horizon, n, a_h), dtype=np.float32)
-        for e, demo in enumerate(demos):
-            human[: min(len(demo), horizon), e] = demo[:horizon, :a_h]
-    else:
-        demo_lengths, horizon = np.full(n, max_steps), max_steps
+    history.reset(first_states)
+    partner_lengths = getattr(partner, "lengths", None)
+    horizon = max_steps if partner_lengths is None else int(min(partner_lengths.max(), max_steps))
+    if partner is None:
         obs = torch.from_numpy(history.buffer).to(device)
         prior_z = uniform_codes(n, config.latent_dim, obs, torch.Generator().manual_seed(seed))
+    has_strategies = getattr(partner, "strategies", None) is not None
 
     d, s = config.latent_dim, config.state_dim
     rec_states = np.zeros((horizon, n, s), dtype=np.float32)
@@ -269,20 +378,25 @@ def _play(
     rec_actions = np.zeros((horizon, n, config.action_dim), dtype=np.float32)
     rec_z, rec_psi = np.zeros((horizon, n, d), np.float32), np.zeros((horizon, n, d), np.float32)
     rec_reward = np.zeros((horizon, n), np.float32)
+    rec_strategy = np.zeros((horizon, n), np.int64)
     lengths, success = np.zeros(n, np.int64), np.zeros(n, bool)
     ended_by = np.full(n, "", dtype=object)
     active = np.ones(n, bool)
     for t in range(horizon):
         obs = torch.from_numpy(history.buffer).to(device)
-        if replay:
-            human_t = torch.from_numpy(human[t]).to(device)
-            z = _psi(model, obs, human_t)
-            joint = torch.cat([human_t, model.actor(obs, z)[:, a_h:]], dim=1)
-            estimate = z
-        else:
+        if partner is None:
             z = prior_z
             joint = model.actor(obs, z)
             estimate = _psi(model, obs, joint[:, :a_h])
+        else:
+            human = torch.from_numpy(np.asarray(partner.act(sim, history.buffer), dtype=np.float32)).to(
+                device
+            )
+            z = _psi(model, obs, human)
+            joint = torch.cat([human, model.actor(obs, z)[:, a_h:]], dim=1)
+            estimate = z
+            if has_strategies:
+                rec_strategy[t] = partner.strategies
         if discriminator is not None:
             rec_reward[t] = discriminator(obs, joint).cpu().numpy()
         actions = joint.cpu().numpy()
@@ -292,8 +406,8 @@ def _play(
         rec_final[t] = step.final_states
         lengths += active
         success |= step.success & active
-        demo_over = t + 1 >= demo_lengths
-        ended_now = active & (step.done | demo_over)
+        partner_over = np.zeros(n, bool) if partner_lengths is None else t + 1 >= partner_lengths
+        ended_now = active & (step.done | partner_over)
         failure = getattr(step, "failure", np.zeros(n, bool))
         ended_by[ended_now] = np.select(
             [step.success[ended_now], step.truncated[ended_now], failure[ended_now]],
@@ -315,8 +429,8 @@ def _play(
             reward=rec_reward[: lengths[e], e].copy() if discriminator is not None else None,
             success=bool(success[e]),
             ended_by=str(ended_by[e]),
-            demo=None if demo_indices is None else int(demo_indices[e]),
             role=None if roles is None else int(roles[e]),
+            partner_strategy=rec_strategy[: lengths[e], e].copy() if has_strategies else None,
         )
         for e in range(n)
     ]
@@ -347,7 +461,10 @@ def log_rollout(
     step_times = frame_times(frames[:-1], frames[:-1] / fps)
     scene.log_static(rec, f"{prefix}/{SCENE}")
     if episode.role is not None:
-        log_table(rec, f"{prefix}/{SCENE}", episode.role)
+        if episode.partner_strategy is not None and isinstance(scene, LabelledScene):
+            scene.log_labels(rec, f"{prefix}/{SCENE}", int(episode.partner_strategy[0]), episode.role)
+        else:
+            log_table(rec, f"{prefix}/{SCENE}", episode.role)
     scene.log_frames(rec, f"{prefix}/{SCENE}", scene_times, episode.states)
     log_series(rec, f"{prefix}/{ACTION_GROUP}", step_times, episode.actions, action_names)
     latent_dim = episode.z.shape[1]
@@ -359,14 +476,18 @@ def log_rollout(
         log_series(
             rec, f"{prefix}/{REWARD_GROUP}", step_times, episode.reward[:, None], ["discriminator_logit"]
         )
+    if episode.partner_strategy is not None:
+        log_series(
+            rec, f"{prefix}/{PARTNER_GROUP}", step_times, episode.partner_strategy[:, None], ["strategy"]
+        )
     log_info(rec, f"{prefix}/{ENTITY_INFO}", title, info)
     end = frames[-1:]
     log_events(rec, f"{prefix}/{ENTITY_EVENTS}", end, end / fps, [f"episode ends: {episode.ended_by}"])
 
 
 def log_table(rec: rr.RecordingStream, path: str, role: int) -> None:
-    """The handover table on the giver's side; unlike ``HandoverScene.log_labels`` no handover point, as
-    a self-play code has no strategy label to place it by."""
+    """The handover table on the giver's side; unlike ``HandoverScene.log_labels`` no handover point, for
+    episodes without a strategy label to place it by (self-play)."""
     rec.log(
         f"{path}/table",
         rr.Boxes3D(
@@ -397,11 +518,16 @@ def record_rollouts(
     episode's table. ``fps`` defaults to the env's control rate."""
     fps = check_env(env).fps if fps is None else fps
     scene, task = SCENES[env], _task_text(env)
-    titles = [
-        f"rollout {i}" + (f" (replay of episode {e.demo})" if e.demo is not None else "")
-        for i, e in enumerate(episodes)
+    titles = [f"rollout {i}{_partner_title(e)}" for i, e in enumerate(episodes)]
+    tabs = [
+        episode_layout(
+            rollout_prefix(i),
+            title,
+            scene,
+            ROLLOUT_SERIES if e.partner_strategy is None else (*ROLLOUT_SERIES, PARTNER_SERIES),
+        )
+        for i, (e, title) in enumerate(zip(episodes, titles, strict=True))
     ]
-    tabs = [episode_layout(rollout_prefix(i), title, scene, ROLLOUT_SERIES) for i, title in enumerate(titles)]
     with open_recording(application_id, episodes_blueprint(tabs, fps), output) as rec:
         for i, (episode, title) in enumerate(zip(episodes, titles, strict=True)):
             info = {
@@ -415,6 +541,18 @@ def record_rollouts(
                 info["giver"] = "human (role 0)" if episode.role == 0 else "robot (role 1)"
             if episode.demo is not None:
                 info["replayed demo"] = episode.demo
+            if episode.partner_seed is not None:
+                info["partner seed"] = episode.partner_seed
+            if episode.partner_strategy is not None:
+                info["partner strategy"] = int(episode.partner_strategy[0])
             elif episode.z.shape[1]:
                 info["z"] = "(" + ", ".join(f"{v:.3f}" for v in episode.z[0]) + ")"
             log_rollout(rec, i, episode, info, title, fps, env)
+
+
+def _partner_title(episode: RolloutEpisode) -> str:
+    if episode.demo is not None:
+        return f" (replay of episode {episode.demo})"
+    if episode.partner_seed is not None:
+        return f" (scripted human, strategy {int(episode.partner_strategy[0])})"
+    return ""

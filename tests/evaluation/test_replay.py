@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from types import SimpleNamespace
 
@@ -13,16 +14,17 @@ from torch import nn
 from cogail_lerobot.data.recipes import build_dataset, load_recipe
 from cogail_lerobot.data.writer import load_split
 from cogail_lerobot.evaluation import commands
-from cogail_lerobot.evaluation.replay import load_demo_actions, replay_evaluate
+from cogail_lerobot.evaluation.replay import load_replay_demos, replay_evaluate
 from cogail_lerobot.gail import commands as train_commands
+from cogail_lerobot.gail.simulators import FETCH_QUEST
 
 
 @pytest.fixture
 def scripted(tmp_path):
-    """The tiny scripted recipe (every demo a success): dataset, held-out episodes, their actions."""
+    """The tiny scripted recipe (every demo a success): dataset, held-out episodes, their demos."""
     dataset = build_dataset(load_recipe("fetch_quest_tiny"), root=tmp_path / "tiny", progress=False)
     episodes = load_split(tmp_path / "tiny")["heldout"]
-    return dataset, episodes, load_demo_actions(dataset, episodes)
+    return dataset, episodes, load_replay_demos(dataset, episodes)
 
 
 class ScriptedRobot(nn.Module):
@@ -54,39 +56,54 @@ def _robot_plan(demos: list[np.ndarray], horizon: int) -> np.ndarray:
     return plan
 
 
+def _with_actions(demos, actions: list[np.ndarray]):
+    keep = np.arange(len(actions))
+    return dataclasses.replace(demos, actions=actions, seeds=demos.seeds[keep], roles=demos.roles[keep])
+
+
+def test_demos_load_with_their_env_roles_and_seeds_from_the_dataset(scripted):
+    _, episodes, demos = scripted
+    assert demos.env is FETCH_QUEST and len(demos) == len(episodes)
+    meta = json.loads((scripted[0].root / "meta" / "cogail.json").read_text())["episodes"]
+    assert demos.roles.tolist() == [meta[e]["role"] for e in episodes]
+    assert demos.seeds.tolist() == [meta[e]["source_id"] for e in episodes]
+
+
 def test_robot_that_repeats_the_demo_succeeds_on_every_demo_at_its_last_step(scripted):
     _, _, demos = scripted
-    lengths = np.array([len(d) for d in demos])
-    robot = ScriptedRobot(_robot_plan(demos, lengths.max()))
+    lengths = np.array([len(d) for d in demos.actions])
+    robot = ScriptedRobot(_robot_plan(demos.actions, lengths.max()))
     result = replay_evaluate(robot, demos)
     assert result.success.all() and result.success_rate == 1.0
     np.testing.assert_array_equal(result.lengths, lengths)
     # ψ read the demo's human action of the current step, for all episodes at once.
     for t in (0, 5):
-        np.testing.assert_array_equal(robot.seen_human[t].numpy(), np.stack([d[t, :2] for d in demos]))
+        np.testing.assert_array_equal(
+            robot.seen_human[t].numpy(), np.stack([d[t, :2] for d in demos.actions])
+        )
 
 
 def test_episode_ends_when_its_demo_runs_out_and_an_idle_robot_fails(scripted):
     _, _, demos = scripted
-    cut = [demos[0][:-5], *demos[1:]]
-    lengths = np.array([len(d) for d in cut])
-    result = replay_evaluate(ScriptedRobot(_robot_plan(cut, lengths.max())), cut)
+    cut = _with_actions(demos, [demos.actions[0][:-5], *demos.actions[1:]])
+    lengths = np.array([len(d) for d in cut.actions])
+    result = replay_evaluate(ScriptedRobot(_robot_plan(cut.actions, lengths.max())), cut)
     assert result.success.tolist() == [False] + [True] * (len(cut) - 1)
     np.testing.assert_array_equal(result.lengths, lengths)
     idle = replay_evaluate(ScriptedRobot(np.zeros((lengths.max(), len(cut), 2), np.float32)), demos)
     assert not idle.success.any()
-    np.testing.assert_array_equal(idle.lengths, [len(d) for d in demos])
+    np.testing.assert_array_equal(idle.lengths, [len(d) for d in demos.actions])
 
 
 def test_hold_steps_let_a_late_robot_finish_after_the_demo_ends(scripted):
     _, _, demos = scripted
     # Demos the robot's own move completes (it moves on the last step): a late robot fails them.
-    demos = [d for d in demos if np.abs(np.round(d[-1, 2:], 1)).sum() > 0]
-    assert demos
+    demos = _with_actions(demos, [d for d in demos.actions if np.abs(np.round(d[-1, 2:], 1)).sum() > 0])
+    assert len(demos)
     late = 3
-    lengths = np.array([len(d) for d in demos])
+    lengths = np.array([len(d) for d in demos.actions])
     plan = np.zeros((lengths.max() + late, len(demos), 2), dtype=np.float32)
-    for e, demo in enumerate(demos):  # the robot idles for `late` steps just before its final move
+    for e, demo in enumerate(demos.actions):  # the robot idles for `late` steps just before its final move
         cut = len(demo) - 1
         plan[:cut, e], plan[cut + late, e] = demo[:cut, 2:], demo[cut, 2:]
     strict = replay_evaluate(ScriptedRobot(plan), demos)
@@ -121,6 +138,7 @@ def test_replay_command_writes_success_rate_and_per_episode_outcomes(tmp_path, c
     assert report["num_episodes"] == 3 and report["split"] == "heldout"
     assert [e["episode_index"] for e in report["episodes"]] == load_split(root)["heldout"]
     assert report["success_rate"] == np.mean([e["success"] for e in report["episodes"]])
+    assert report["env"] == "fetch_quest" and set(report["success_rate_by_role"]) <= {"0", "1"}
     assert all(1 <= e["length"] <= e["demo_length"] for e in report["episodes"])
     assert "replay success" in capsys.readouterr().out
 

@@ -1,3 +1,5 @@
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 import yaml
@@ -155,3 +157,59 @@ def test_cogail_dataset_build_handover_tiny(tmp_path, capsys):
     frame = dataset[0]
     assert frame[OBS_STATE].shape == (STATE_DIM,) and frame["role_label"].item() == 0
     assert all(r["success"] for r in load_metadata(root)["episodes"])
+
+
+# --- The scripted human arm alone, reacting to whatever drives the robot's -----------------------------
+
+
+def _in_process_sim(seeds, roles):
+    """An in-process HandoverVectorSim whose env e starts the scene of ``seeds[e]`` in ``roles[e]``."""
+    from cogail_lerobot.envs.handover.vector import HandoverVectorSim
+
+    sim = HandoverVectorSim(len(seeds), roles=list(roles), in_process=True)
+    obs, _ = sim.envs.reset(seed=list(seeds))
+    return sim, obs["agent_pos"]
+
+
+def test_scripted_human_beside_the_scripted_robot_arm_is_the_demonstration():
+    strategy, role, seed, steps = 2, 1, 11, 40
+    (demo,) = demonstrate([strategy], [role], [seed], max_steps=steps)
+    sim, first = _in_process_sim([seed], [role])
+    try:
+        np.testing.assert_array_equal(first[0], demo.states[0])
+        human = handover.ScriptedHuman([strategy], [seed])
+        style, noise = handover.episode_style(seed)
+        robot = handover.ScriptedArm(sim.envs.envs[0].unwrapped.sim, 1, strategy, style, noise)
+        for t in range(steps):
+            action = np.concatenate([human.act(sim)[0], robot.act(t).astype(np.float32)])
+            np.testing.assert_array_equal(action, demo.actions[t])
+            sim.step(action[None])
+    finally:
+        sim.close()
+
+
+def test_scripted_human_giver_lifts_the_hammer_and_waits_for_a_receiver_that_never_comes():
+    sim, _ = _in_process_sim([4], [0])
+    try:
+        human = handover.ScriptedHuman([1], [4])
+        for _ in range(110):
+            result = sim.step(np.concatenate([human.act(sim), np.zeros((1, 7), np.float32)], axis=1))
+        assert not result.done.any()
+        state = result.states[0]
+        assert state[COLUMN["human_grasp"]] == 1 and state[COLUMN["robot_grasp"]] == 0
+        hand_z = state[COLUMN["human_hand_z"]]
+        later = sim.step(np.concatenate([human.act(sim), np.zeros((1, 7), np.float32)], axis=1)).states[0]
+        assert hand_z > 0.05 and abs(later[COLUMN["human_hand_z"]] - hand_z) < 0.01  # holding it up, still
+    finally:
+        sim.close()
+
+
+def test_scripted_human_needs_the_simulations_in_process():
+    with pytest.raises(ValueError, match="Unknown handover strategies \\[4\\]"):
+        handover.ScriptedHuman([4], [0])
+    with pytest.raises(ValueError, match="one seed per episode"):
+        handover.ScriptedHuman([0, 1], [0])
+    # What a worker-process simulator holds: an AsyncVectorEnv, with no envs at hand.
+    workers = SimpleNamespace(envs=SimpleNamespace(num_envs=1), steps=np.zeros(1, np.int64), max_steps=300)
+    with pytest.raises(ValueError, match="in_process=True"):
+        handover.ScriptedHuman([0], [0]).act(workers)

@@ -11,6 +11,7 @@ from lerobot.utils.constants import ACTION, OBS_STATE
 
 from cogail_lerobot.data.writer import load_split
 from cogail_lerobot.envs.fetch_quest.layout import MAX_STEPS, STATE_DIM
+from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim
 from cogail_lerobot.gail.discriminator import Discriminator, discriminator_loss
 from cogail_lerobot.gail.expert import load_expert_data
 from cogail_lerobot.gail.normalizer import ReturnScaler, RunningMeanStd
@@ -87,7 +88,7 @@ def test_advantages_bootstrap_truncations_end_successes_and_never_cross_episodes
 
 
 def test_streams_report_the_capped_state_and_draw_a_new_code_only_for_finished_episodes():
-    streams = EpisodeStreams(num_envs=3, history=4, latent_dim=2, rng=np.random.default_rng(0))
+    streams = EpisodeStreams(FetchQuestSim(3), history=4, latent_dim=2, rng=np.random.default_rng(0))
     streams.sim.steps[1] = MAX_STEPS - 1  # stream 1 hits the cap on the next step
     before_obs, before_z = streams.obs.copy(), streams.z.copy()
     step = streams.step(np.full((3, 4), 0.3, dtype=np.float32))
@@ -102,10 +103,10 @@ def test_streams_report_the_capped_state_and_draw_a_new_code_only_for_finished_e
 
 def test_streams_restored_from_a_state_dict_continue_identically():
     actions = np.random.default_rng(3).uniform(-1, 1, size=(40, 5, 4)).astype(np.float32)
-    first = EpisodeStreams(5, 10, 2, np.random.default_rng(0))
+    first = EpisodeStreams(FetchQuestSim(5), 10, 2, np.random.default_rng(0))
     for a in actions[:20]:
         first.step(a)
-    second = EpisodeStreams(5, 10, 2, np.random.default_rng(0))
+    second = EpisodeStreams(FetchQuestSim(5), 10, 2, np.random.default_rng(0))
     second.load_state_dict(first.state_dict())
     second.prior.rng = np.random.default_rng(9)
     first.prior.rng = np.random.default_rng(9)
@@ -125,16 +126,27 @@ def test_discriminator_loss_is_bce_plus_gradient_penalty_on_interpolates():
     mixed = (
         alpha * torch.cat([e_obs, e_act], 1) + (1 - alpha) * torch.cat([p_obs, p_act], 1)
     ).requires_grad_()
-    (grad,) = torch.autograd.grad(disc.net(mixed).sum(), mixed)
+    (grad,) = torch.autograd.grad(disc.net(mixed).sum(), mixed, create_graph=True)
     penalty = 10.0 * ((grad.norm(dim=1) - 1) ** 2).mean()
     bce = (
         -torch.nn.functional.logsigmoid(disc(e_obs, e_act)).mean()
         - torch.nn.functional.logsigmoid(-disc(p_obs, p_act)).mean()
     )
-    torch.testing.assert_close(info["grad_penalty"], penalty)
+    torch.testing.assert_close(info["grad_penalty"], penalty.detach())
     torch.testing.assert_close(loss, bce + penalty)
-    loss.backward()  # the penalty is differentiable (double backward)
-    assert all(p.grad is not None and torch.isfinite(p.grad).all() for p in disc.parameters())
+    # The written-out input gradient trains the discriminator exactly as autograd's double backward would.
+    expected = torch.autograd.grad(bce + penalty, list(disc.parameters()))
+    torch.testing.assert_close(torch.autograd.grad(loss, list(disc.parameters())), expected)
+
+
+def test_discriminator_input_gradient_matches_autograd():
+    torch.manual_seed(1)
+    disc = Discriminator(obs_dim=6, action_dim=2, hidden=8)
+    inputs = torch.randn(7, 8, requires_grad=True)
+    logits, grad = disc.logits_and_input_gradient(inputs)
+    (expected,) = torch.autograd.grad(disc.net(inputs).sum(), inputs)
+    torch.testing.assert_close(logits, disc(inputs[:, :6], inputs[:, 6:]))
+    torch.testing.assert_close(grad, expected)
 
 
 def _policy(history: int) -> CogailPolicy:

@@ -1,4 +1,4 @@
-"""``cogail viz rollout --env handover``: robosuite self-play recorded in the handover's 3D scene."""
+"""``cogail viz rollout --env handover``: self-play, demo replays and the scripted human in the 3D scene."""
 
 from __future__ import annotations
 
@@ -10,7 +10,12 @@ import torch
 from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.utils.constants import ACTION, OBS_STATE, PRETRAINED_MODEL_DIR
 
+from cogail_lerobot.data.recipes import build_dataset, default_root, load_recipe
+from cogail_lerobot.data.writer import load_metadata, open_dataset
+from cogail_lerobot.envs.handover.env import HandoverEnv
 from cogail_lerobot.envs.handover.state import ACTION_DIM, ACTION_NAMES, STATE_DIM
+from cogail_lerobot.envs.handover.task import HUMAN_ARM
+from cogail_lerobot.experts.handover import ScriptedArm, episode_style
 from cogail_lerobot.policies import CogailConfig
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
 from cogail_lerobot.viz import commands
@@ -89,11 +94,101 @@ def test_the_command_records_every_rollout_in_the_handover_scene(tmp_path, read_
     assert {("3D", "rollout_0/scene"), ("3D", "rollout_1/scene")} <= rec.views
 
 
+@pytest.fixture(scope="module")
+def handover_tiny(tmp_path_factory):
+    """The handover_tiny recipe built into a temporary LeRobot home: 2 train and 2 held-out demos."""
+    home = tmp_path_factory.mktemp("lerobot_home")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("HF_LEROBOT_HOME", str(home))
+        build_dataset(load_recipe("handover_tiny"), progress=False, workers=2)
+        return default_root("cogail/handover_tiny")
+
+
+def test_replay_starts_each_demo_from_its_own_scene_and_replays_its_human_half(
+    handover_tiny, tmp_path, read_rrd
+):
+    ckpt = _handover_checkpoint(tmp_path)
+    out = tmp_path / "replay.rrd"
+    argv = ["rollout", "--policy.path", str(ckpt), "--env", "handover", "--partner", "replay"]
+    argv += ["--dataset.root", str(handover_tiny), "--episode", "2", "3", "--max_steps", str(STEPS)]
+    assert commands.main([*argv, "--save", str(out)]) == 0
+    rec = read_rrd(out)
+    data = open_dataset(handover_tiny).hf_dataset.with_format("numpy")[:]
+    records = load_metadata(handover_tiny)["episodes"]
+    for e, demo_index in enumerate((2, 3)):
+        p, rows = f"rollout_{e}", data["episode_index"] == demo_index
+        demo_states, demo_actions = data[OBS_STATE][rows], data[ACTION][rows]
+        role, strategy = records[demo_index]["role"], records[demo_index]["strategy"]
+        # The first scene is the demo's: same hands and hammer as its first recorded state.
+        first = world_poses(demo_states[:1])
+        expected = {"hands/human": first["hand"][0, 0], "hands/robot": first["hand"][0, 1]}
+        expected["hammer"] = first["handle"][0].mean(axis=0)  # both agents see the one handle
+        for entity, position in expected.items():
+            times, positions = rec.points(f"{p}/scene/{entity}", "Transform3D:translation")
+            assert len(times) == STEPS + 1
+            np.testing.assert_allclose(positions[0], position, atol=1e-4)
+        actions = np.stack([rec.scalars(f"{p}/action/{name}")[1] for name in ACTION_NAMES], axis=1)
+        np.testing.assert_allclose(actions[:, :7], demo_actions[:STEPS, :7], atol=1e-6)
+        assert np.isfinite(actions[:, 7:]).all()
+        z = np.stack([rec.scalars(f"{p}/latent/z_{i}")[1] for i in range(2)], axis=1)
+        np.testing.assert_array_equal(
+            z, np.stack([rec.scalars(f"{p}/latent/psi_{i}")[1] for i in range(2)], 1)
+        )
+        assert np.all(rec.scalars(f"{p}/partner/strategy")[1] == strategy)
+        np.testing.assert_allclose(rec.static(f"{p}/scene/table", "Boxes3D:centers")[0], table_centre(role))
+        assert f"{p}/scene/handover_point" in rec.entities
+        info = rec.static(f"{p}/info", "TextDocument:text")[0]
+        assert f"| replayed demo | {demo_index} |" in info and f"role {role})" in info
+    assert {records[2]["role"], records[3]["role"]} == {0, 1}
+
+
+def test_scripted_partner_plays_the_scripted_human_arm_in_the_scene_of_its_seed(tmp_path, read_rrd):
+    ckpt = _handover_checkpoint(tmp_path)
+    out = tmp_path / "scripted.rrd"
+    argv = [
+        "rollout",
+        "--policy.path",
+        str(ckpt),
+        "--env",
+        "handover",
+        "--partner",
+        "scripted",
+        "--role",
+        "1",
+    ]
+    argv += ["--episodes", "2", "--strategy", "2", "--seed", "5", "--max_steps", str(STEPS)]
+    assert commands.main([*argv, "--save", str(out)]) == 0
+    rec = read_rrd(out)
+    env = HandoverEnv()
+    try:
+        for e in range(2):
+            p = f"rollout_{e}"
+            actions = np.stack([rec.scalars(f"{p}/action/{name}")[1] for name in ACTION_NAMES], axis=1)
+            assert actions.shape == (STEPS, ACTION_DIM)
+            # Episode e is the demonstrator's scene and human of seed 5 + e: the scripted arm of that
+            # seed, stepped through the recorded joint actions, chooses the recorded human half.
+            obs, _ = env.reset(seed=5 + e, options={"role": 1})
+            _, hand = rec.points(f"{p}/scene/hands/human", "Transform3D:translation")
+            np.testing.assert_allclose(hand[0], world_poses(obs["agent_pos"][None])["hand"][0, 0], atol=1e-5)
+            human = ScriptedArm(env.sim, HUMAN_ARM, 2, *episode_style(5 + e))
+            for t, action in enumerate(actions.astype(np.float32)):
+                np.testing.assert_allclose(human.act(t), action[:7], atol=1e-6)
+                env.step(action)
+            assert np.abs(actions[:, :7]).max() > 0.05
+            assert np.all(rec.scalars(f"{p}/partner/strategy")[1] == 2)
+            info = rec.static(f"{p}/info", "TextDocument:text")[0]
+            assert f"| partner seed | {5 + e} |" in info and "| giver | robot (role 1) |" in info
+            assert f"{p}/scene/handover_point" in rec.entities
+    finally:
+        env.close()
+
+
 @pytest.mark.parametrize(
     ("extra", "message"),
     [
-        (["--partner", "replay"], "not available for --env handover"),
+        (["--partner", "scripted", "--strategy", "4"], "Unknown handover strategies [4]"),
         (["--role", "2"], "invalid choice"),
+        (["--partner", "replay", "--role", "1"], "--role is each replayed demo's own"),
     ],
 )
 def test_handover_options_it_cannot_honour_are_refused(tmp_path, capsys, extra, message):
@@ -120,6 +215,20 @@ def test_a_fetch_quest_checkpoint_is_refused_in_the_handover(make_checkpoint, tm
     err = capsys.readouterr().err
     assert "10-D states" in err and "28-D states" in err and "--env" in err
     assert not out.exists()
+
+
+def test_replaying_a_fetch_quest_dataset_in_the_handover_is_refused(make_tiny_dataset, tmp_path, capsys):
+    argv = ["rollout", "--policy.path", str(_handover_checkpoint(tmp_path)), "--env", "handover"]
+    argv += [
+        "--partner",
+        "replay",
+        "--dataset.root",
+        str(make_tiny_dataset()),
+        "--save",
+        str(tmp_path / "x.rrd"),
+    ]
+    assert commands.main(argv) == 2
+    assert "holds fetch_quest episodes, but the rollouts run in --env handover" in capsys.readouterr().err
 
 
 def test_role_is_refused_outside_the_handover(make_checkpoint, tmp_path, capsys):

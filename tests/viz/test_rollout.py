@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 from lerobot.utils.constants import ACTION, TRAINING_STATE_DIR
 from safetensors.torch import save_model
@@ -10,6 +11,7 @@ from safetensors.torch import save_model
 from cogail_lerobot.data.writer import open_dataset
 from cogail_lerobot.envs.fetch_quest.layout import ACTION_NAMES, MAX_STEPS
 from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim
+from cogail_lerobot.experts.fetch_quest import ScriptedHuman
 from cogail_lerobot.gail.checkpoint import DISCRIMINATOR_FILE
 from cogail_lerobot.gail.discriminator import Discriminator
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
@@ -161,11 +163,98 @@ def test_a_policy_without_latent_code_rolls_out_without_latent_series(make_check
     assert not any("/latent/" in entity for entity in rec.entities)
 
 
-def test_scripted_partner_is_refused_naming_the_partners_that_work(make_checkpoint, tmp_path, capsys):
-    assert _rollout(make_checkpoint(history=HISTORY), tmp_path / "x.rrd", "--partner", "scripted") == 2
-    err = capsys.readouterr().err
-    assert "--partner replay" in err and "--partner self" in err
+def test_scripted_partner_plays_the_scripted_human_closed_loop_and_psi_infers_z_from_it(
+    make_checkpoint, read_rrd, tmp_path
+):
+    ckpt = make_checkpoint(history=HISTORY)
+    out = tmp_path / "scripted.rrd"
+    argv = [
+        "--partner",
+        "scripted",
+        "--episodes",
+        "3",
+        "--seed",
+        "7",
+        "--strategy",
+        "1",
+        "2",
+        "--max_steps",
+        "60",
+    ]
+    assert _rollout(ckpt, out, *argv) == 0
+    rec = read_rrd(out)
+    policy = CogailPolicy.from_pretrained(ckpt)
+
+    for e, strategy in enumerate((1, 2, 1)):
+        p = f"rollout_{e}"
+        agents, actions = _scene_states(rec, p)
+        assert (len(agents), len(actions)) == (61, 60)
+        # The recorded human half is what the scripted human (strategy, seed 7 + e) chooses in the states
+        # the recorded joint actions lead to, step after step.
+        human, sim, states = ScriptedHuman([strategy], [7 + e]), FetchQuestSim(1), []
+        for action in actions.astype(np.float32):
+            states.append(sim.states()[0])
+            np.testing.assert_array_equal(human.act(sim)[0], action[:2])
+            sim.step(action[None])
+        assert np.abs(actions[:, :2]).max() > 0.1
+        z = np.stack([rec.scalars(f"{p}/latent/z_{i}")[1] for i in range(2)], axis=1)
+        psi = np.stack([rec.scalars(f"{p}/latent/psi_{i}")[1] for i in range(2)], axis=1)
+        np.testing.assert_array_equal(z, psi)
+        obs = torch.from_numpy(_histories(np.stack(states)))
+        with torch.no_grad():
+            inferred = policy.model.psi(obs, torch.from_numpy(actions[:, :2].astype(np.float32)))
+            robot = policy.model.actor(obs, inferred)[:, 2:]
+        np.testing.assert_allclose(z, inferred.numpy(), atol=1e-5)
+        np.testing.assert_allclose(actions[:, 2:], robot.numpy(), atol=1e-5)
+        times, played = rec.scalars(f"{p}/partner/strategy")
+        np.testing.assert_array_equal(times, np.arange(60))
+        assert np.all(played == strategy)
+        info = rec.static(f"{p}/info", "TextDocument:text")[0]
+        assert "| partner | scripted |" in info and f"| partner seed | {7 + e} |" in info
+        assert f"| partner strategy | {strategy} |" in info and "| ended by | step cap |" in info
+    assert ("TimeSeries", "rollout_2/partner") in rec.views
+
+
+def test_replay_of_chosen_episodes_records_those_demos(
+    make_tiny_dataset, make_checkpoint, read_rrd, tmp_path
+):
+    root = make_tiny_dataset(num_train=2, num_heldout=2)
+    out = tmp_path / "chosen.rrd"
+    argv = ["--partner", "replay", "--dataset.root", str(root), "--episode", "3", "0"]
+    assert _rollout(make_checkpoint(history=HISTORY), out, *argv) == 0
+    rec = read_rrd(out)
+    data = open_dataset(root).hf_dataset.with_format("numpy")[:]
+    for e, demo_index in enumerate((3, 0)):
+        demo = data[ACTION][data["episode_index"] == demo_index]
+        _, actions = _scene_states(rec, f"rollout_{e}")
+        np.testing.assert_allclose(actions[:, :2], demo[:, :2], atol=1e-6)
+        _, label = rec.scalars(f"rollout_{e}/partner/strategy")
+        assert np.all(label == demo_index % 4)  # the tiny dataset's labels cycle over the episodes
+        assert f"| replayed demo | {demo_index} |" in rec.static(f"rollout_{e}/info", "TextDocument:text")[0]
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--partner", "scripted", "--strategy", "5"], "Unknown Fetch-Quest strategies [5]"),
+        (["--strategy", "1"], "pass it with --partner scripted"),
+        (["--partner", "scripted", "--episode", "0"], "pass them with --partner replay"),
+        (["--partner", "self", "--split", "train"], "pass them with --partner replay"),
+    ],
+)
+def test_partner_options_that_do_not_apply_are_refused(make_checkpoint, tmp_path, capsys, extra, message):
+    assert _rollout(make_checkpoint(history=HISTORY), tmp_path / "x.rrd", *extra) == 2
+    assert message in capsys.readouterr().err
     assert not (tmp_path / "x.rrd").exists()
+
+
+def test_replaying_an_episode_the_dataset_lacks_is_refused(
+    make_tiny_dataset, make_checkpoint, tmp_path, capsys
+):
+    root = make_tiny_dataset(num_train=1, num_heldout=1)
+    argv = ["--partner", "replay", "--dataset.root", str(root), "--episode", "5"]
+    assert _rollout(make_checkpoint(history=HISTORY), tmp_path / "x.rrd", *argv) == 2
+    assert "has episodes 0..1" in capsys.readouterr().err
 
 
 def test_replay_without_a_dataset_is_refused(make_checkpoint, tmp_path, capsys):

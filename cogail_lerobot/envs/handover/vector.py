@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from functools import partial
 
 import numpy as np
-from gymnasium.vector import AsyncVectorEnv, AutoresetMode
+from gymnasium.vector import AsyncVectorEnv, AutoresetMode, SyncVectorEnv
 from gymnasium.wrappers import TimeLimit
 
 from cogail_lerobot.envs.fetch_quest.simulator import StepResult
@@ -55,6 +55,8 @@ class HandoverVectorSim:
         max_steps: episode cap (gymnasium's ``TimeLimit``).
         seed: seeds the first episode of env i with ``seed + i``; later episodes continue each env's stream.
         context: multiprocessing start method of the workers (default: see ``worker_context``).
+        in_process: step the envs one after the other in this process instead (gymnasium's
+            ``SyncVectorEnv``, whose ``envs`` are then at hand): for code that must read the simulations.
     """
 
     def __init__(
@@ -66,8 +68,9 @@ class HandoverVectorSim:
         hard_reset: bool = True,
         seed: int | None = None,
         context: str | None = None,
+        in_process: bool = False,
     ):
-        if context is None:
+        if context is None and not in_process:
             worker_context(HandoverEnv.__module__)
             context = "forkserver"
         num_envs = (os.cpu_count() or 1) if num_envs is None else num_envs
@@ -79,11 +82,11 @@ class HandoverVectorSim:
         per_env = _per_env(roles, num_envs)
         for role in per_env:
             HandoverEnv.check_role_setting(role)
-        self.envs = AsyncVectorEnv(
-            [partial(_make_env, role, max_steps, hold_steps, hard_reset) for role in per_env],
-            autoreset_mode=AutoresetMode.SAME_STEP,
-            context=context,
-        )
+        make = [partial(_make_env, role, max_steps, hold_steps, hard_reset) for role in per_env]
+        if in_process:
+            self.envs = SyncVectorEnv(make, autoreset_mode=AutoresetMode.SAME_STEP)
+        else:
+            self.envs = AsyncVectorEnv(make, autoreset_mode=AutoresetMode.SAME_STEP, context=context)
         self.roles = np.zeros(num_envs, dtype=np.int64)
         """(N,) who gives in each env's current episode."""
         self.steps = np.zeros(num_envs, dtype=np.int64)

@@ -68,7 +68,8 @@ class CogailPolicy(PreTrainedPolicy):
     def distribution(self, obs: Tensor, z: Tensor) -> Normal:
         """Per-dimension Gaussian over the joint action (sum ``log_prob`` over the last dim for the joint)."""
         mean = self.model.actor(obs, z)
-        return Normal(mean, self.model.log_std.exp().expand_as(mean))
+        # Argument validation costs more than the arithmetic at these sizes; the inputs come from the actor.
+        return Normal(mean, self.model.log_std.exp().expand_as(mean), validate_args=False)
 
     def history_from_batch(self, batch: dict[str, Tensor]) -> Tensor:
         """The flattened (B, K*S) history the networks read, oldest frame first.
@@ -255,10 +256,13 @@ class CogailModel(nn.Module):
                 out_activation=nn.Tanh,
             )
 
-    def human_reconstruction_error(self, obs: Tensor, actions: Tensor) -> Tensor:
-        """Unweighted L_a: mean ‖a_H − μ_H(obs, ψ(obs, a_H))‖₂ over expert samples (plain, not squared)."""
+    def human_reconstruction_error(self, obs: Tensor, actions: Tensor, codes: Tensor | None = None) -> Tensor:
+        """Unweighted L_a: mean ‖a_H − μ_H(obs, ψ(obs, a_H))‖₂ over expert samples (plain, not squared).
+
+        ``codes`` are ψ(obs, a_H) when the caller has them already (alpha-1's classifier reads them too).
+        """
         human = actions[:, : self.human_action_dim]
-        mean = self.actor(obs, self.psi(obs, human))
+        mean = self.actor(obs, self.psi(obs, human) if codes is None else codes)
         return torch.linalg.vector_norm(human - mean[:, : self.human_action_dim], dim=1).mean()
 
 

@@ -1,0 +1,181 @@
+"""The batched simulators behind ``cogail train`` and the replay evaluation, one per LeRobot env type.
+
+Both envs offer one interface: ``reset(mask) -> (N, S)`` states and ``step(actions (N, A)) -> StepResult``,
+where a finished episode resets itself inside ``step``; ``FetchQuestSim`` runs in-process,
+``HandoverVectorSim`` one worker process per episode. A ``TrainingEnv`` builds one from the run's env
+config and says what else differs between the envs: the dataset shapes it needs, how a replayed demo's
+first scene is set up again, and how many episodes replay at once. (Whether the episodes in flight can
+be saved for an exact resume is ``EpisodeStreams.resumes_exactly``.)
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Protocol
+
+import numpy as np
+from lerobot.envs.configs import EnvConfig
+
+from cogail_lerobot.envs.fetch_quest import layout as fetch_layout
+from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim, StepResult
+from cogail_lerobot.envs.handover import state as handover_state
+
+if TYPE_CHECKING:
+    from cogail_lerobot.envs.handover.vector import HandoverVectorSim
+
+FETCH_QUEST_ENV = "cogail_fetch"
+HANDOVER_ENV = "cogail_handover"
+
+
+class Simulator(Protocol):
+    """N episodes advancing together; finished ones reset themselves inside ``step``."""
+
+    num_envs: int
+    max_steps: int
+
+    def reset(self, mask: np.ndarray | None = None) -> np.ndarray: ...
+
+    def step(self, actions: np.ndarray) -> StepResult: ...
+
+
+@dataclass(frozen=True)
+class TrainingEnv:
+    """One env as the trainer and the replay evaluation see it."""
+
+    name: str
+    """Short name (``env=<name>`` of ``cogail train``)."""
+    env_type: str
+    """LeRobot env type (``--env.type``)."""
+    robot_type: str
+    """``robot_type`` of the datasets the project's recipes write for this env."""
+    state_dim: int
+    action_dim: int
+    recipe: str
+    """Recipe of the env's default dataset, named in error messages."""
+    make: Callable[[EnvConfig | None, int, int | None, bool], Simulator]
+    """(env config, or None for the env's defaults; number of episodes; seed; for replay) -> a simulator.
+    A replay simulator draws each scene from the seed ``start_scenes`` gives it and nothing else."""
+    start_scenes: Callable[[Simulator, np.ndarray, np.ndarray], np.ndarray]
+    """(simulator, (N,) scene seeds, (N,) roles) -> the (N, S) first states of those demos' scenes."""
+    workers_per_episode: bool
+    """Each episode runs in its own process, so batches are kept to the number of cores."""
+    human_hold_columns: tuple[int, ...] = ()
+    """Columns of the human action that keep their last value while the human holds still (the gripper
+    command: a zero would half-open a closed hand); the others are zero."""
+
+
+@contextmanager
+def open_simulator(
+    env: TrainingEnv, env_cfg: EnvConfig | None, num_envs: int, seed: int | None, replay: bool = False
+) -> Iterator[Simulator]:
+    """``env.make(...)``, whose worker processes end with the block, however it ends (``FetchQuestSim``
+    has none)."""
+    sim = env.make(env_cfg, num_envs, seed, replay)
+    try:
+        yield sim
+    finally:
+        close = getattr(sim, "close", None)
+        if close is not None:
+            close()
+
+
+def _fetch_sim(env_cfg: EnvConfig | None, num_envs: int, seed: int | None, replay: bool) -> FetchQuestSim:
+    # The game has no randomness of its own: neither the seed nor a replay has anything to decide.
+    max_steps = fetch_layout.MAX_STEPS if env_cfg is None else env_cfg.episode_length
+    return FetchQuestSim(num_envs, max_steps=max_steps)
+
+
+def _fetch_scenes(sim: FetchQuestSim, seeds: np.ndarray, roles: np.ndarray) -> np.ndarray:
+    # One fixed layout; which agent fetches first lives in the demo's actions, not in the scene.
+    return sim.reset()
+
+
+def _handover_sim(
+    env_cfg: EnvConfig | None, num_envs: int, seed: int | None, replay: bool
+) -> HandoverVectorSim:
+    # Imported here: the vector sim loads robosuite, which a Fetch-Quest run never needs.
+    from cogail_lerobot.envs.configs import HandoverEnvConfig
+    from cogail_lerobot.envs.handover.vector import HandoverVectorSim
+
+    cfg = HandoverEnvConfig(role=None) if env_cfg is None else env_cfg
+    # A replayed scene needs the hammer its seed draws, which only a hard reset rebuilds.
+    hard_reset = cfg.hard_reset or replay
+    return HandoverVectorSim(
+        num_envs, roles=cfg.role, max_steps=cfg.episode_length, hard_reset=hard_reset, seed=seed
+    )
+
+
+def _handover_scenes(sim: HandoverVectorSim, seeds: np.ndarray, roles: np.ndarray) -> np.ndarray:
+    """The scenes the demonstrators started from: each demo's role and its seed (its ``source_id``),
+    which draws the hammer, its pose and the arms' joint noise (``experts.handover.play``)."""
+    sim.set_roles([int(r) for r in roles])
+    # HandoverVectorSim seeds env i with one base seed + i; a demo's scene needs its own seed, so the
+    # workers are reset directly. Steps and roles are tracked by the workers' own TimeLimit and info.
+    obs, info = sim.envs.reset(seed=[int(s) for s in seeds])
+    if not np.array_equal(info["role"], roles):
+        raise RuntimeError(f"The handover workers started roles {info['role']} instead of {roles}.")
+    return obs["agent_pos"].astype(np.float32)
+
+
+FETCH_QUEST = TrainingEnv(
+    name="fetch_quest",
+    env_type=FETCH_QUEST_ENV,
+    robot_type="cogail_fetch_quest",
+    state_dim=fetch_layout.STATE_DIM,
+    action_dim=len(fetch_layout.ACTION_NAMES),
+    recipe="fetch_quest",
+    make=_fetch_sim,
+    start_scenes=_fetch_scenes,
+    workers_per_episode=False,
+)
+HANDOVER = TrainingEnv(
+    name="handover",
+    env_type=HANDOVER_ENV,
+    robot_type="cogail_handover_panda",
+    state_dim=handover_state.STATE_DIM,
+    action_dim=handover_state.ACTION_DIM,
+    recipe="handover",
+    make=_handover_sim,
+    start_scenes=_handover_scenes,
+    workers_per_episode=True,
+    human_hold_columns=(handover_state.ARM_ACTIONS.index("gripper"),),
+)
+TRAINING_ENVS = {env.env_type: env for env in (FETCH_QUEST, HANDOVER)}
+"""The envs the trainer simulates, by LeRobot env type."""
+
+
+def training_env(env_cfg: EnvConfig | None) -> TrainingEnv:
+    """The env of a run's ``--env.type`` (none given: 2D-Fetch-Quest)."""
+    if env_cfg is None:
+        return FETCH_QUEST
+    if env_cfg.type not in TRAINING_ENVS:
+        raise ValueError(
+            f"The GAIL trainer simulates the env types {sorted(TRAINING_ENVS)}; --env.type={env_cfg.type} "
+            "is not one of them."
+        )
+    return TRAINING_ENVS[env_cfg.type]
+
+
+def dataset_env(robot_type: str | None, where: str) -> TrainingEnv:
+    """The env whose recipes write datasets of ``robot_type`` (``meta/info.json``)."""
+    for env in TRAINING_ENVS.values():
+        if env.robot_type == robot_type:
+            return env
+    known = ", ".join(f"{env.robot_type} ({env.name})" for env in TRAINING_ENVS.values())
+    raise ValueError(
+        f"{where} has robot_type {robot_type!r}, which is none of the project's envs ({known}); name the "
+        "env explicitly (--env.type=cogail_fetch or cogail_handover)."
+    )
+
+
+def replay_batch_size(env: TrainingEnv, num_demos: int, workers: int | None = None) -> int:
+    """Episodes replayed at once: all of them in-process, else one per worker process (default: one per
+    core), spread evenly over the batches."""
+    if not env.workers_per_episode:
+        return num_demos
+    workers = max(1, min(num_demos, workers or os.cpu_count() or 1))
+    batches = -(-num_demos // workers)
+    return -(-num_demos // batches)

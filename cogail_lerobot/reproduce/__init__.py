@@ -1,0 +1,1 @@
+"""The paper's experiments, one command each (``cogail reproduce <name>``), from the recipes in ``eval/``."""

@@ -1,0 +1,145 @@
+"""``cogail reproduce <name> [--budget tiny|small|medium|paper] [--seeds N] [--output_dir DIR] [--jobs J]``.
+
+Runs one of the paper's experiments from its recipe (``eval/<name>.yaml``): builds the dataset once if
+it is missing, trains every (variant, seed) run that has not finished yet with ``cogail train`` in
+parallel processes (a killed reproduce resumes where it stopped; see ``reproduce.runs``), then draws
+the figure and writes ``figure.png``, ``results.json`` and ``report.md`` into the output folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+EXIT_BAD_INPUT = 2
+EXIT_FAILED = 1
+EXIT_INTERRUPTED = 130
+
+
+def _parser() -> argparse.ArgumentParser:
+    from cogail_lerobot.reproduce.recipes import BUDGET_NAMES, available_experiments
+
+    listing = "\n".join(f"  {name:<8} {title}" for name, title in available_experiments().items())
+    parser = argparse.ArgumentParser(
+        prog="cogail reproduce",
+        description=(__doc__ or "").strip(),
+        epilog=f"experiments (eval/*.yaml):\n{listing}",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("name", help="experiment name (eval/<name>.yaml) or path to an experiment yaml")
+    parser.add_argument(
+        "--budget",
+        choices=BUDGET_NAMES,
+        default="small",
+        help="tiny: seconds, small: minutes (default), medium: about half an hour on 2 cores, paper",
+    )
+    parser.add_argument("--seeds", type=int, help="training seeds per variant (default: the budget's)")
+    parser.add_argument("--output_dir", type=Path, help="default: outputs/reproduce/<name>")
+    parser.add_argument(
+        "--runs_dir",
+        type=Path,
+        help="where the training runs live, shared by experiments (default: OUTPUT/../runs)",
+    )
+    parser.add_argument(
+        "--jobs", type=int, default=os.cpu_count() or 1, help="runs in parallel (default: cores)"
+    )
+    parser.add_argument(
+        "--dataset.root",
+        dest="dataset_root",
+        type=Path,
+        help="dataset folder (default: $HF_LEROBOT_HOME/<repo>)",
+    )
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    try:
+        args = _parser().parse_args(argv)
+    except SystemExit as exit_:  # --help, or a usage error argparse has already reported
+        return int(exit_.code or 0)
+    from cogail_lerobot.reproduce.runs import RunsFailed
+
+    try:
+        path = reproduce(args)
+    except (ValueError, FileNotFoundError) as error:
+        print(f"cogail reproduce: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except RunsFailed as error:
+        print(f"cogail reproduce: {error}", file=sys.stderr)
+        return EXIT_FAILED
+    except KeyboardInterrupt:
+        print(
+            "\ncogail reproduce: interrupted; run the same command again to continue (finished runs are "
+            "kept, the others resume from their last checkpoint).",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
+    print(f"Done: {path}")
+    return 0
+
+
+def reproduce(args: argparse.Namespace) -> Path:
+    """Train what is missing, draw the figure, write the outputs; returns the results.json path."""
+    from cogail_lerobot.data.recipes import build_dataset, default_root, load_recipe
+    from cogail_lerobot.evaluation import harness
+    from cogail_lerobot.reproduce.figures import KINDS
+    from cogail_lerobot.reproduce.recipes import load_experiment
+    from cogail_lerobot.reproduce.runs import plan_runs, run_all
+
+    experiment = load_experiment(args.name)
+    if args.budget not in experiment.budgets:
+        raise ValueError(
+            f"Experiment {experiment.name!r} has no {args.budget!r} budget; choose one of "
+            f"{sorted(experiment.budgets)}."
+        )
+    budget = experiment.budgets[args.budget]
+    seeds = budget.seeds if args.seeds is None else args.seeds
+    if seeds < 1:
+        raise ValueError(f"--seeds must be at least 1, got {seeds}.")
+    output_dir = (args.output_dir or Path("outputs/reproduce") / experiment.name).resolve()
+    runs_dir = (args.runs_dir or output_dir.parent / "runs").resolve()
+    recipe = load_recipe(budget.dataset)
+    dataset_root = (args.dataset_root or default_root(recipe.repo_id)).expanduser().resolve()
+    if not (dataset_root / "meta" / "info.json").is_file():
+        print(f"Building the {recipe.name!r} dataset at {dataset_root} (once, for every run).")
+        build_dataset(recipe, root=dataset_root)
+
+    runs = plan_runs(experiment, budget, seeds, runs_dir, dataset_root, recipe.repo_id)
+    variants = len(experiment.variants)
+    print(f"{experiment.name}: {variants} variants x {seeds} seeds = {len(runs)} runs in {runs_dir}")
+    run_all(runs, args.jobs)
+    figure = KINDS[experiment.kind](experiment, runs, dataset_root)
+
+    results = {
+        "experiment": experiment.name,
+        "title": experiment.title,
+        "kind": experiment.kind,
+        "budget": args.budget,
+        "recipe": harness.plain({"path": experiment.path, "budget": vars(budget)}),
+        "seeds": list(range(seeds)),
+        "dataset": str(dataset_root),
+        "versions": harness.versions(),
+        "runs": [run.describe() for run in runs],
+        "numbers": figure.numbers,
+    }
+    command = f"cogail reproduce {args.name} --budget {args.budget} --seeds {seeds}"
+    report = [
+        f"# {experiment.title}",
+        "",
+        f"`{command}` ({len(runs)} training runs: {len(experiment.variants)} variants x {seeds} seeds; "
+        f"budget `{args.budget}` = `cogail train budget={budget.budget}` on dataset `{budget.dataset}`"
+        + (f" with {' '.join(f'{k}={v}' for k, v in budget.train.items())}" if budget.train else "")
+        + ").",
+        "",
+        *([experiment.caption.strip(), ""] if experiment.caption else []),
+        *[f"![{name}]({name})" for name in figure.files],
+        "",
+        *figure.report,
+        "",
+        f"Runs: `{runs_dir}`. Every number, the settings and versions: `results.json`.",
+        "",
+    ]
+    return harness.write_outputs(output_dir, results, "\n".join(report), figure.files)

@@ -1,0 +1,172 @@
+"""Figure builders of the experiments, by recipe ``kind``: what to read from the finished runs, what to draw.
+
+- ``curves`` (Fig. 7, Fig. 8): a ``metrics.jsonl`` column (replay success by default) against updates,
+  the paper's "epochs", one line per variant: the mean over training seeds with its 95% t-interval as a
+  band, at the updates every seed evaluated.
+- ``strategy_space`` (Fig. 2 / Fig. 6): ψ's codes of every held-out demonstration frame, coloured by
+  strategy label, one panel per variant (its first seed's last checkpoint), with the separability
+  numbers (mean over seeds) in the panel titles.
+
+A builder returns a ``Figure``: the PNGs to draw, the numbers for ``results.json`` and the lines of the
+report. Fig. 9 / Fig. 10 (alpha-2) are more builders here and more recipes in ``eval/``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from cogail_lerobot.evaluation import harness
+from cogail_lerobot.evaluation.metrics import seed_summary, t_interval
+from cogail_lerobot.reproduce.recipes import Experiment
+from cogail_lerobot.reproduce.runs import Run
+
+FIGURE_FILE = "figure.png"
+SEPARABILITY_BOUNDS = {"silhouette": (-1.0, 1.0), "knn_accuracy": (0.0, 1.0), "nmi": (0.0, 1.0)}
+
+
+@dataclass
+class Figure:
+    files: dict[str, Callable[[Path], None]]
+    numbers: dict
+    report: list[str] = field(default_factory=list)
+
+
+def curves(experiment: Experiment, runs: Sequence[Run], dataset_root: Path) -> Figure:
+    from cogail_lerobot.gail.curves import read_metrics
+
+    metric, numbers = experiment.metric, {}
+    for variant in experiment.variants:
+        per_seed = {}
+        for run in (r for r in runs if r.variant == variant):
+            rows = [r for r in read_metrics(run.metrics) if metric in r]
+            if not rows:
+                raise ValueError(
+                    f"{run.metrics} has no `{metric}` values; the run must evaluate during training "
+                    "(env_eval_freq > 0, and a held-out split in the dataset)."
+                )
+            per_seed[run.seed] = {int(r["update"]): float(r[metric]) for r in rows}
+        updates = sorted(set.intersection(*(set(values) for values in per_seed.values())))
+        table = np.array([[values[u] for u in updates] for values in per_seed.values()])  # (seeds, updates)
+        intervals = [t_interval(table[:, i]) for i in range(len(updates))]
+        numbers[variant.label] = {
+            "policy": variant.policy,
+            "settings": variant.train,
+            "updates": updates,
+            "mean": [m for m, _, _ in intervals],
+            "ci95_low": [_clip(low) for _, low, _ in intervals],
+            "ci95_high": [_clip(high) for _, _, high in intervals],
+            "per_seed": {str(seed): [values[u] for u in updates] for seed, values in per_seed.items()},
+            "final": seed_summary(table[:, -1]),
+            "best": seed_summary(table.max(axis=1)),
+        }
+
+    def draw(path: Path) -> None:
+        plt = harness.pyplot()
+        fig, ax = plt.subplots(figsize=(7.5, 4.5))
+        for i, (label, series) in enumerate(numbers.items()):
+            color = f"C{i % 10}"
+            ax.plot(series["updates"], series["mean"], "o-", ms=3, color=color, label=label)
+            low = np.array(series["ci95_low"], dtype=float)
+            high = np.array(series["ci95_high"], dtype=float)
+            if np.isfinite(low).any():
+                ax.fill_between(series["updates"], low, high, color=color, alpha=0.2, lw=0)
+        seeds = len({r.seed for r in runs})
+        ax.set(xlabel="updates (the paper's epochs)", ylabel=metric.replace("_", " "), ylim=(-0.02, 1.02))
+        ax.set_title(f"{experiment.title}\nmean and 95% CI over {seeds} seeds", fontsize=10)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(path, dpi=120)
+        plt.close(fig)
+
+    lines = [f"| variant | final {metric} | 95% CI | best per seed | 95% CI |", "| --- " * 5 + "|"]
+    for label, series in numbers.items():
+        final, best = series["final"], series["best"]
+        lines.append(
+            f"| {label} | {harness.percent(final['mean'])} | {harness.interval(final['ci95'])} | "
+            f"{harness.percent(best['mean'])} | {harness.interval(best['ci95'])} |"
+        )
+    return Figure({FIGURE_FILE: draw}, numbers, lines)
+
+
+def strategy_space(experiment: Experiment, runs: Sequence[Run], dataset_root: Path) -> Figure:
+    from cogail_lerobot.data.writer import load_split, open_dataset
+    from cogail_lerobot.evaluation.codes import demo_codes, load_demo_frames
+    from cogail_lerobot.evaluation.metrics import separability
+
+    demos = load_demo_frames(open_dataset(dataset_root), load_split(dataset_root)["heldout"])
+    groups = np.concatenate([np.full(len(d), d.index) for d in demos])
+    numbers, scatter = {}, {}
+    for variant in experiment.variants:
+        scores = []
+        for run in sorted((r for r in runs if r.variant == variant), key=lambda r: r.seed):
+            (loaded,) = harness.load_policies([run.checkpoint], "cpu")
+            if loaded.policy.model.psi is None or loaded.policy.config.latent_dim != 2:
+                raise ValueError(f"{run.checkpoint} has no 2-D strategy code to draw; use cogail or alpha-1.")
+            codes, labels = demo_codes(loaded.policy, demos)
+            scatter.setdefault(variant.label, (codes, labels))
+            scores.append(separability(codes, labels, groups))
+        numbers[variant.label] = {
+            "policy": variant.policy,
+            "settings": variant.train,
+            "per_seed": scores,
+            **{
+                key: seed_summary([s[key] for s in scores if math.isfinite(s[key])], bounds=bounds)
+                for key, bounds in SEPARABILITY_BOUNDS.items()
+            },
+        }
+
+    def draw(path: Path) -> None:
+        plt = harness.pyplot()
+        fig, axes = plt.subplots(1, len(scatter), figsize=(4.2 * len(scatter), 4.4), squeeze=False)
+        for ax, (label, (codes, labels)) in zip(axes[0], scatter.items(), strict=True):
+            for strategy in np.unique(labels):
+                points = codes[labels == strategy]
+                ax.scatter(
+                    points[:, 0], points[:, 1], s=3, alpha=0.5, color=f"C{strategy}", label=f"{strategy}"
+                )
+            n = numbers[label]
+            ax.set_title(
+                f"{label}\nsilhouette {_number(n['silhouette'])}, k-NN {_number(n['knn_accuracy'])}, "
+                f"NMI {_number(n['nmi'])}",
+                fontsize=9,
+            )
+            ax.set(xlim=(-1.05, 1.05), ylim=(-1.05, 1.05), aspect="equal", xlabel="z₁", ylabel="z₂")
+            ax.legend(title="strategy", fontsize=7, title_fontsize=7, markerscale=3, loc="lower right")
+        fig.suptitle(f"{experiment.title} (held-out demonstrations)", fontsize=10)
+        fig.tight_layout()
+        fig.savefig(path, dpi=120)
+        plt.close(fig)
+
+    lines = ["| variant | silhouette | k-NN accuracy | NMI (k-means) |", "| --- " * 4 + "|"]
+    for label, n in numbers.items():
+        cells = [f"{_number(n[k])} {_interval(n[k]['ci95'])}".strip() for k in SEPARABILITY_BOUNDS]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return Figure({FIGURE_FILE: draw}, numbers, lines)
+
+
+KINDS: dict[str, Callable[[Experiment, Sequence[Run], Path], Figure]] = {
+    "curves": curves,
+    "strategy_space": strategy_space,
+}
+
+
+def _clip(value: float) -> float:
+    return float(np.clip(value, 0.0, 1.0)) if math.isfinite(value) else value
+
+
+def _number(summary: dict) -> str:
+    mean = summary["mean"]
+    return "n/a" if mean is None or not math.isfinite(mean) else f"{mean:.2f}"
+
+
+def _interval(ci: list[float]) -> str:
+    low, high = ci
+    if not (math.isfinite(low) and math.isfinite(high)):
+        return ""
+    return f"[{low:.2f}, {high:.2f}]"

@@ -1,0 +1,69 @@
+"""Builders for the protocol tests: the tiny scripted dataset, an untrained checkpoint, a stand-in robot."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import torch
+from lerobot.configs import FeatureType, PolicyFeature
+from lerobot.policies.factory import get_policy_class
+from lerobot.utils.constants import ACTION, OBS_STATE, PRETRAINED_MODEL_DIR
+from torch import nn
+
+from cogail_lerobot.policies import CogailAlpha1Config
+
+
+@pytest.fixture
+def scripted_root(tmp_path: Path) -> Path:
+    """The ``fetch_quest_tiny`` recipe's dataset: one successful scripted demo per strategy and split."""
+    from cogail_lerobot.data.recipes import build_dataset, load_recipe
+
+    root = tmp_path / "fetch_quest_tiny"
+    build_dataset(load_recipe("fetch_quest_tiny"), root=root, progress=False)
+    return root
+
+
+@pytest.fixture
+def make_checkpoint(tmp_path: Path) -> Callable[..., Path]:
+    """``make_checkpoint(name="ckpt", seed=0, cls=CogailAlpha1Config)``: an untrained co-policy saved as a
+    LeRobot ``pretrained_model`` folder (the protocols only need something that plays)."""
+
+    def build(name: str = "ckpt", seed: int = 0, cls=CogailAlpha1Config) -> Path:
+        config = cls(device="cpu", z_seed=0)
+        config.input_features = {OBS_STATE: PolicyFeature(type=FeatureType.STATE, shape=(10,))}
+        config.output_features = {ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(4,))}
+        torch.manual_seed(seed)
+        path = tmp_path / name / PRETRAINED_MODEL_DIR
+        get_policy_class(config.type)(config).save_pretrained(path)
+        return path
+
+    return build
+
+
+class PlannedRobot(nn.Module):
+    """A stand-in co-policy whose robot plays planned per-step actions (N, 2) and whose ψ is the human's
+    action itself, so the codes say what the partner did."""
+
+    def __init__(self, plan: np.ndarray):
+        super().__init__()
+        self.config = SimpleNamespace(human_action_dim=2, history=10, state_dim=10, latent_dim=2)
+        self.model = nn.Module()
+        self.model.log_std = nn.Parameter(torch.zeros(4))
+        self.model.psi = lambda obs, human: human.clone()
+        self.model.actor = self._actor
+        self.plan, self.t = plan, 0
+
+    def _actor(self, obs, z):
+        robot = torch.from_numpy(self.plan[min(self.t, len(self.plan) - 1)])
+        self.t += 1
+        return torch.cat([torch.full_like(robot, 99.0), robot], dim=1)  # the human half must be ignored
+
+
+@pytest.fixture
+def planned_robot() -> Callable[[np.ndarray], PlannedRobot]:
+    """``planned_robot(plan)`` with ``plan`` (T, N, 2) the robot's action at each step."""
+    return PlannedRobot

@@ -1,0 +1,125 @@
+"""Partner protocol: a BC human cloned from held-out demos only, the scripted human, both roles."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from cogail_lerobot.data.writer import load_metadata, open_dataset
+from cogail_lerobot.evaluation import protocols
+from cogail_lerobot.evaluation.codes import load_demo_frames
+from cogail_lerobot.evaluation.interactive import play
+from cogail_lerobot.evaluation.partners import BcHuman, check_unused_seeds, fit_bc_humans, partner_seeds
+from cogail_lerobot.gail.expert import load_expert_data
+
+
+def _heldout_by_strategy(root) -> dict[int, list[int]]:
+    meta = load_metadata(root)
+    records = {r["episode_index"]: r for r in meta["episodes"]}
+    by_strategy: dict[int, list[int]] = {}
+    for e in meta["cogail_split"]["heldout"]:
+        by_strategy.setdefault(records[e]["strategy"], []).append(e)
+    return by_strategy
+
+
+def test_bc_human_holds_exactly_the_heldout_frames_of_its_strategy(scripted_root):
+    dataset = open_dataset(scripted_root)
+    by_strategy = _heldout_by_strategy(scripted_root)
+    memories = fit_bc_humans(dataset, by_strategy, history=10)
+    train = set(load_metadata(scripted_root)["cogail_split"]["train"])
+    for strategy, episodes in by_strategy.items():
+        assert not train & set(memories[strategy].episodes)
+        expected = load_expert_data(dataset, episodes, 10, with_labels=False)
+        torch.testing.assert_close(memories[strategy].obs, expected.obs)
+        torch.testing.assert_close(memories[strategy].human_actions, expected.actions[:, :2])
+
+
+def test_bc_human_beside_a_robot_replaying_the_demo_plays_the_demo_back_and_wins(
+    scripted_root, planned_robot
+):
+    # With the robot replaying a held-out demo's robot half, the game passes through that demo's states,
+    # so the nearest held-out history is the demo's own frame and the clone plays the demo's moves.
+    dataset = open_dataset(scripted_root)
+    by_strategy = _heldout_by_strategy(scripted_root)
+    memories = fit_bc_humans(dataset, by_strategy, history=10)
+    strategies = np.array(sorted(by_strategy))
+    demos = [d.actions for d in load_demo_frames(dataset, [by_strategy[s][0] for s in strategies])]
+    lengths = np.array([len(d) for d in demos])
+    plan = np.zeros((lengths.max(), len(demos), 2), np.float32)
+    for e, demo in enumerate(demos):
+        plan[: len(demo), e] = demo[:, 2:]
+    human = BcHuman(memories, strategies, partner_seeds(0, len(strategies)), noise_std=0.0, max_steps=300)
+    result = play(planned_robot(plan), human, len(strategies), record_codes=True)
+    assert result.success.all()
+    np.testing.assert_array_equal(result.lengths, lengths)
+    for e, demo in enumerate(demos):  # ψ of the stand-in is the partner's action: the demo's, step by step
+        np.testing.assert_allclose(result.codes[: len(demo), e], demo[:, :2], atol=1e-6)
+
+
+def test_partner_seeds_must_avoid_the_datasets_seed_block(scripted_root):
+    meta = load_metadata(scripted_root)
+    check_unused_seeds(meta, partner_seeds(0, 40))
+    with pytest.raises(ValueError, match="--partner_seed_base"):
+        check_unused_seeds(meta, partner_seeds(0, 40, base=5))
+    used = meta["episodes"][0]["source_id"]
+    with pytest.raises(ValueError, match=str(used)):
+        check_unused_seeds(meta, np.array([used]))
+
+
+def test_partner_protocol_writes_results_for_every_partner_role_and_seed(
+    scripted_root, make_checkpoint, tmp_path
+):
+    checkpoints = [make_checkpoint("a", seed=0), make_checkpoint("b", seed=1)]
+    out = tmp_path / "eval"
+    argv = ["partner", "--policy.path", *map(str, checkpoints), f"--dataset.root={scripted_root}"]
+    argv += ["--seeds", "0", "1", "--episodes", "2", "--output_dir", str(out)]
+    assert protocols.main(argv) == 0
+
+    results = json.loads((out / "results.json").read_text())
+    assert results["protocol"] == "partner" and results["seeds"]["eval"] == [0, 1]
+    assert {"python", "lerobot", "torch", "numpy", "scikit-learn"} <= set(results["versions"])
+    assert results["config"]["episodes"] == 2 and results["config"]["partners"] == ["bc", "scripted"]
+    assert results["episodes_per_partner"] == 2 * 4 * 2  # episodes x strategies x evaluation seeds
+    assert results["strategy_roles"] == {"0": 0, "1": 1, "2": 0, "3": 1}
+    assert sorted(results["bc_human"]) == ["0", "1", "2", "3"]
+    assert [p["path"] for p in results["policies"]] == [str(c) for c in checkpoints]
+    for policy in results["policies"]:
+        assert policy["selfplay"]["episodes"] == 16 and len(policy["selfplay"]["per_seed"]) == 2
+        for kind in ("bc", "scripted"):
+            partner = policy["partners"][kind]
+            assert partner["all"]["episodes"] == 16
+            assert {r: s["episodes"] for r, s in partner["role"].items()} == {"0": 8, "1": 8}
+            assert {s: v["episodes"] for s, v in partner["strategy"].items()} == dict.fromkeys("0123", 4)
+            assert sum(partner["all"]["failures"].values()) == 16 - partner["all"]["successes"]
+            assert policy["gap"][kind] == pytest.approx(
+                policy["selfplay"]["success_rate"] - partner["all"]["success_rate"]
+            )
+        assert set(policy["separability"]) >= {"silhouette", "nmi", "knn_accuracy"}
+    over = results["over_training_seeds"]
+    assert over["selfplay"]["seeds"] == 2 and set(over["bc"]["role"]) == {"0", "1"}
+    assert "gap" in over["scripted"]
+    report = (out / "report.md").read_text()
+    assert "![partner success](partner_success.png)" in report and "scripted human" in report
+    assert (out / "partner_success.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not any(p.name.startswith(".partial") for p in out.iterdir())
+
+
+def test_partner_protocol_names_the_fix_for_seeds_the_dataset_used(
+    scripted_root, make_checkpoint, capsys, tmp_path
+):
+    argv = ["partner", f"--policy.path={make_checkpoint()}", f"--dataset.root={scripted_root}"]
+    argv += ["--partner_seed_base", "0", "--output_dir", str(tmp_path / "eval")]
+    assert protocols.main(argv) == 2
+    assert "--partner_seed_base" in capsys.readouterr().err
+    assert not (tmp_path / "eval" / "results.json").exists()
+
+
+def test_eval_lists_every_protocol_and_rejects_unknown_ones(capsys):
+    assert protocols.main(["--help"]) == 0
+    listed = capsys.readouterr().out
+    assert all(name in listed for name in ("replay", "partner", "strategy-switch"))
+    assert protocols.main(["nope"]) == 2
+    assert "unknown protocol 'nope'" in capsys.readouterr().err
