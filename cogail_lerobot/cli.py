@@ -16,6 +16,7 @@ COMMANDS = {
     "demo": ("cogail_lerobot.demo", "run the main job end to end on the built-in default"),
     "reproduce": ("cogail_lerobot.reproduce.commands", "the paper's experiments: runs, figures, reports"),
     "viz": ("cogail_lerobot.viz.commands", "rerun recordings: dataset episodes, rollouts, strategy space"),
+    "role-detector": ("cogail_lerobot.role_detection.commands", "alpha-2: role detector and role switch"),
 }
 
 

@@ -16,5 +16,5 @@ variants:
 budgets:
   tiny: {budget: tiny, dataset: fetch_quest_tiny, seeds: 2}
   small: {budget: small, dataset: fetch_quest, seeds: 3}
-  medium: {budget: paper, dataset: fetch_quest, seeds: 3, train: {total_env_steps: 1500000, env_eval_freq: 25}}
+  medium: {budget: paper, dataset: fetch_quest, seeds: 2, train: {total_env_steps: 1500000, env_eval_freq: 25}}
   paper: {budget: paper, dataset: fetch_quest, seeds: 5, train: {total_env_steps: 3000000, env_eval_freq: 30}}

@@ -1,4 +1,5 @@
-"""The project's LeRobot policy types: ``cogail``, ``cogail_alpha1``, baselines ``ma_gail`` and ``cogail_bc``.
+"""The project's LeRobot policy types: ``cogail``, ``cogail_alpha1``, baselines ``ma_gail`` and ``cogail_bc``,
+and alpha-2's ``cogail_role_detector`` and ``cogail_role_switch``.
 
 Importing this package registers their configs with LeRobot (the modeling and processor modules load
 when a policy is asked for) and makes LeRobot's batch converter keep the dataset's label columns.
@@ -7,9 +8,21 @@ when a policy is asked for) and makes LeRobot's batch converter keep the dataset
 from cogail_lerobot.policies.cogail.configuration_cogail import OBS_HUMAN_ACTION, CogailConfig
 from cogail_lerobot.policies.cogail_alpha1.configuration_cogail_alpha1 import CogailAlpha1Config
 from cogail_lerobot.policies.cogail_bc.configuration_cogail_bc import CogailBcConfig
+from cogail_lerobot.policies.cogail_role_detector.configuration_cogail_role_detector import (
+    CogailRoleDetectorConfig,
+)
+from cogail_lerobot.policies.cogail_role_switch.configuration_cogail_role_switch import CogailRoleSwitchConfig
 from cogail_lerobot.policies.labels import keep_labels_as_complementary_data
 from cogail_lerobot.policies.ma_gail.configuration_ma_gail import MaGailConfig
 
 keep_labels_as_complementary_data()
 
-__all__ = ["OBS_HUMAN_ACTION", "CogailAlpha1Config", "CogailBcConfig", "CogailConfig", "MaGailConfig"]
+__all__ = [
+    "OBS_HUMAN_ACTION",
+    "CogailAlpha1Config",
+    "CogailBcConfig",
+    "CogailConfig",
+    "CogailRoleDetectorConfig",
+    "CogailRoleSwitchConfig",
+    "MaGailConfig",
+]

@@ -1,0 +1,236 @@
+"""The core of the paper's Fig. 10: the role-switching robot against an upper bound and fixed-role robots.
+
+Every held-out demo is replayed (Co-GAIL's replay protocol: the human half open-loop from the recording,
+the robot from the policy) three ways, with the human's role being whatever role that demo shows, so
+both roles come up in the mix the split holds:
+
+- role switch: the detector reads the human's actions and the switch rule picks the role policy;
+- upper bound: the robot is told the demo's true role and acts with that role's policy throughout;
+- fixed role r: the robot acts with role r's policy whatever the human does.
+
+``evaluation.replay.replay_evaluate`` drives a Co-GAIL policy's networks on its own history buffer, so it
+cannot run a composite robot with per-episode state; ``replay_role_switch`` plays the same protocol
+(same simulators, scenes and episode ends, strict end: the episode ends with the demo) through the
+policy's ``select_action``. With a told role it gives exactly what ``replay_evaluate`` gives for that role's
+policy, which the tests check.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from lerobot.configs import PreTrainedConfig
+from lerobot.utils.constants import OBS_STATE
+
+from cogail_lerobot.data.writer import load_split, open_dataset
+from cogail_lerobot.evaluation.replay import ReplayDemos, ReplayResult, load_replay_demos
+from cogail_lerobot.gail.simulators import open_simulator, replay_batch_size
+from cogail_lerobot.policies.cogail.configuration_cogail import OBS_HUMAN_ACTION
+from cogail_lerobot.policies.cogail_role_switch.configuration_cogail_role_switch import CogailRoleSwitchConfig
+from cogail_lerobot.policies.cogail_role_switch.modeling_cogail_role_switch import CogailRoleSwitchPolicy
+from cogail_lerobot.role_detection.sequences import load_role_sequences
+from cogail_lerobot.role_detection.training import decision_steps, evaluate_detector
+
+
+@dataclass
+class RoleSwitchReplay:
+    """Outcomes of one replay of the role switch, with the role it acted in at every step."""
+
+    result: ReplayResult
+    acting_roles: np.ndarray
+    """(T, E) role whose policy played each step; -1 once the episode has ended."""
+
+    def summary(self) -> dict:
+        """Success (overall and per true role), and how the acting role tracked the true one."""
+        roles, lengths = self.result.roles, self.result.lengths
+        horizon = self.acting_roles.shape[0]
+        # Past an episode's end its last acting role stands, as for the detector's prefix accuracy.
+        last = np.minimum(np.arange(horizon)[:, None], lengths[None] - 1)
+        acting = np.take_along_axis(self.acting_roles, last, axis=0).T
+        correct = acting == roles[:, None]
+        decided = decision_steps(correct)
+        switches = (np.diff(acting, axis=1) != 0).sum(axis=1)
+        return {
+            "success_rate": self.result.success_rate,
+            "success_rate_by_role": {
+                str(r): float(self.result.success[roles == r].mean()) for r in np.unique(roles)
+            },
+            "num_episodes": len(roles),
+            "mean_length": float(lengths.mean()),
+            "acting_role_accuracy": float(correct.mean()),
+            "final_role_accuracy": float(correct[:, -1].mean()),
+            "mean_decision_step": float(decided[decided > 0].mean()) if (decided > 0).any() else None,
+            "mean_switches": float(switches.mean()),
+        }
+
+
+@torch.no_grad()
+def replay_role_switch(
+    policy: CogailRoleSwitchPolicy,
+    demos: ReplayDemos,
+    told_roles: np.ndarray | None = None,
+    workers: int | None = None,
+) -> RoleSwitchReplay:
+    """Replay every demo's human actions against the role switch (strict end), batched as the replay
+    evaluation batches them; ``told_roles`` (E,) makes the robot act in those roles instead."""
+    n = len(demos)
+    demo_lengths = np.array([len(a) for a in demos.actions], dtype=np.int64)
+    success, lengths = np.zeros(n, dtype=bool), np.zeros(n, dtype=np.int64)
+    horizon = 0
+    traces = []
+    batch = replay_batch_size(demos.env, n, workers)
+    was_training = policy.training
+    policy.eval()
+    with open_simulator(demos.env, None, batch, None, replay=True) as sim:
+        for start in range(0, n, batch):
+            rows = np.arange(start, min(start + batch, n))
+            # A short last batch fills its spare episodes with its first demo and never looks at them.
+            padded = np.concatenate([rows, np.full(batch - len(rows), rows[0])])
+            play_lengths = np.minimum(demo_lengths[padded], sim.max_steps)
+            play_lengths[len(rows) :] = 0
+            told = None if told_roles is None else np.asarray(told_roles)[padded]
+            won, played, acting = _replay_batch(policy, sim, demos, padded, play_lengths, told)
+            success[rows], lengths[rows] = won[: len(rows)], played[: len(rows)]
+            traces.append(acting[:, : len(rows)])
+            horizon = max(horizon, acting.shape[0])
+    policy.train(was_training)
+    acting_roles = np.full((horizon, n), -1, dtype=np.int64)
+    for start, trace in zip(range(0, n, batch), traces, strict=True):
+        acting_roles[: len(trace), start : start + trace.shape[1]] = trace
+    result = ReplayResult(success, lengths, demo_lengths, demos.roles.copy())
+    return RoleSwitchReplay(result, acting_roles)
+
+
+def _replay_batch(
+    policy: CogailRoleSwitchPolicy,
+    sim,
+    demos: ReplayDemos,
+    rows: np.ndarray,
+    play_lengths: np.ndarray,
+    told_roles: np.ndarray | None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One batch from the demos' first scenes: won, steps played and (T, N) acting roles."""
+    n, horizon = len(rows), int(play_lengths.max())
+    a_h = policy.detector.config.human_action_dim
+    human = np.zeros((horizon, n, a_h), dtype=np.float32)
+    for e, row in enumerate(rows):
+        demo = demos.actions[row][:horizon, :a_h]
+        human[: len(demo), e] = demo
+    device = next(policy.parameters()).device
+    policy.reset()
+    if told_roles is not None:
+        policy.tell_roles(torch.as_tensor(told_roles, device=device))
+    states = demos.env.start_scenes(sim, demos.seeds[rows], demos.roles[rows])
+    active = play_lengths > 0
+    success, lengths = np.zeros(n, dtype=bool), np.zeros(n, dtype=np.int64)
+    acting = np.full((horizon, n), -1, dtype=np.int64)
+    for t in range(horizon):
+        human_t = torch.from_numpy(human[t]).to(device)
+        batch = {OBS_STATE: torch.from_numpy(np.asarray(states, dtype=np.float32)).to(device)}
+        robot = policy.select_action(batch | {OBS_HUMAN_ACTION: human_t})
+        acting[t, active] = policy.last_roles.cpu().numpy()[active]
+        step = sim.step(torch.cat([human_t, robot], dim=1).cpu().numpy())
+        lengths += active
+        success |= step.success & active
+        # Finished episodes reset inside the simulator and play on unobserved; only `active` counts.
+        active &= ~step.done & (t + 1 < play_lengths)
+        if not active.any():
+            return success, lengths, acting[: t + 1]
+        states = step.states
+    return success, lengths, acting
+
+
+def evaluate_role_switch(
+    checkpoint: str | Path,
+    dataset_root: str | Path,
+    split: str = "heldout",
+    switch_rule: str | None = None,
+    confidence: float | None = None,
+    device: str = "cpu",
+    workers: int | None = None,
+    torch_threads: int = 1,
+) -> dict:
+    """Replay ``split`` of the dataset against the role switch, the upper bound and each fixed role.
+
+    ``switch_rule`` / ``confidence`` override the checkpoint's, to compare rules on one checkpoint.
+    Returns success rates (overall and per true role), the detector's accuracy by prefix length and
+    decision steps on the demos, and how the acting role tracked the true role in the replays.
+    ``torch_threads``: the replays run one small step at a time, where more threads only add
+    synchronisation (one thread is about three times faster than two here).
+    """
+    threads = torch.get_num_threads()
+    torch.set_num_threads(torch_threads)
+    try:
+        return _evaluate(
+            Path(checkpoint), Path(dataset_root).expanduser(), split, switch_rule, confidence, device, workers
+        )
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _evaluate(
+    checkpoint: Path,
+    root: Path,
+    split: str,
+    switch_rule: str | None,
+    confidence: float | None,
+    device: str,
+    workers: int | None,
+) -> dict:
+    splits = load_split(root)
+    if not splits.get(split):
+        raise ValueError(f"Dataset at {root} has no episodes in split {split!r}; it has {sorted(splits)}.")
+    episodes = splits[split]
+    overrides = {"switch_rule": switch_rule, "confidence": confidence}
+    config = PreTrainedConfig.from_pretrained(checkpoint)
+    if not isinstance(config, CogailRoleSwitchConfig):
+        raise ValueError(
+            f"{checkpoint} holds a {config.type!r} checkpoint; this evaluation compares a cogail_role_switch "
+            "robot (`cogail role-detector recipe ...` builds one). Use `cogail eval replay` for one policy."
+        )
+    # replace() runs the config's validation on the overrides.
+    config = dataclasses.replace(
+        config, device=device, **{k: v for k, v in overrides.items() if v is not None}
+    )
+    policy = CogailRoleSwitchPolicy.from_pretrained(checkpoint, config=config)
+    dataset = open_dataset(root)
+    demos = load_replay_demos(dataset, episodes)
+    roles = demos.roles
+    n_roles = len(policy.role_policies)
+    if roles.min() < 0 or roles.max() >= n_roles:
+        raise ValueError(
+            f"Dataset at {root} has roles {sorted(set(roles.tolist()))}; the checkpoint has {n_roles}."
+        )
+
+    switch = replay_role_switch(policy, demos, workers=workers)
+    upper = replay_role_switch(policy, demos, told_roles=roles, workers=workers)
+    fixed = {
+        str(r): replay_role_switch(policy, demos, told_roles=np.full_like(roles, r), workers=workers)
+        for r in range(n_roles)
+    }
+    sequences = load_role_sequences(dataset, episodes, policy.detector.config.sequence_length)
+    detector = evaluate_detector(policy.detector, sequences.to(device))
+    upper_rate = upper.result.success_rate
+    return {
+        "checkpoint": str(checkpoint),
+        "dataset": str(root),
+        "split": split,
+        "env": demos.env.name,
+        "num_episodes": len(episodes),
+        "roles": {str(r): int((roles == r).sum()) for r in range(n_roles)},
+        "switch_rule": config.switch_rule,
+        "confidence": config.confidence,
+        "role_switch": switch.summary(),
+        "upper_bound": upper.summary(),
+        "fixed_role": {r: replay.summary() for r, replay in fixed.items()},
+        "role_switch_over_upper_bound": switch.result.success_rate / upper_rate if upper_rate else None,
+        "detector": detector.to_dict(),
+        "episodes": [
+            {"episode_index": int(e), "role": int(r), "role_switch": bool(s), "upper_bound": bool(u)}
+            for e, r, s, u in zip(episodes, roles, switch.result.success, upper.result.success, strict=True)
+        ],
+    }
