@@ -1,7 +1,7 @@
 """``cogail eval <protocol>``: the registry of evaluation protocols, and the dispatcher over it.
 
 Each protocol module exposes ``main(argv) -> int`` and is imported only when asked for. A new protocol
-(e.g. alpha-2's role switch) is one more ``PROTOCOLS`` entry.
+is one more ``PROTOCOLS`` entry.
 """
 
 from __future__ import annotations
@@ -32,6 +32,10 @@ PROTOCOLS = {
     "strategy-switch": Protocol(
         "cogail_lerobot.evaluation.strategy_switch",
         "the partner changes strategy mid-episode: does the robot follow?",
+    ),
+    "role-switch": Protocol(
+        "cogail_lerobot.role_detection.protocol",
+        "alpha-2: replay held-out demos against the role switch, the upper bound told the role, fixed roles",
     ),
 }
 

@@ -4,6 +4,9 @@ Short form: ``cogail train policy=cogail_alpha1 env=fetch_quest [budget=tiny|sma
 Long form, as lerobot-train: ``cogail train --policy.type=cogail --dataset.repo_id=... --output_dir=...``.
 Both can be mixed; explicit flags win over what presets and budgets set. ``resume=true`` with an
 ``output_dir`` continues that run from its last checkpoint.
+
+``policy=cogail_role_switch`` (alpha-2) is more than one GAIL run: it runs the whole role-switch recipe
+(``cogail role-detector recipe``: one policy per role, the role detector, the assembled checkpoint).
 """
 
 import sys
@@ -15,12 +18,24 @@ from cogail_lerobot.gail.config import GailTrainConfig
 EXIT_BAD_INPUT = 2
 EXIT_DIVERGED = 1
 EXIT_INTERRUPTED = 130
+ROLE_SWITCH_PRESET = "cogail_role_switch"
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    from cogail_lerobot.gail.presets import expand_short_form
+    from cogail_lerobot.gail.presets import expand_short_form, flag_value
 
+    if (
+        flag_value([arg if arg.startswith("-") else f"--{arg}" for arg in argv], "policy")
+        == ROLE_SWITCH_PRESET
+    ):
+        from cogail_lerobot.role_detection import commands as role_detection
+
+        if "-h" in argv or "--help" in argv:
+            return role_detection.main(["recipe", "--help"])
+        # The recipe's own `policy=` is the role policies' preset; the role switch is what it builds.
+        pairs = [arg for arg in argv if arg.lstrip("-").split("=", 1)[0] != "policy"]
+        return role_detection.recipe_main(pairs, prog="cogail train")
     if "-h" in argv or "--help" in argv:
         _print_help(argv)
         return 0

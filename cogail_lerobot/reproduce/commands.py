@@ -1,9 +1,10 @@
 """``cogail reproduce <name> [--budget tiny|small|medium|paper] [--seeds N] [--output_dir DIR] [--jobs J]``.
 
 Runs one of the paper's experiments from its recipe (``eval/<name>.yaml``): builds the dataset once if
-it is missing, trains every (variant, seed) run that has not finished yet with ``cogail train`` in
-parallel processes (a killed reproduce resumes where it stopped; see ``reproduce.runs``), then draws
-the figure and writes ``figure.png``, ``results.json`` and ``report.md`` into the output folder.
+it is missing, trains every (variant, seed) run that has not finished yet with ``cogail train`` (or the
+trainer its policy names, ``reproduce.runs.TRAINERS``) in parallel processes (a killed reproduce
+resumes where it stopped; see ``reproduce.runs``), then draws the figure and writes
+``figure.png``, ``results.json`` and ``report.md`` into the output folder.
 """
 
 from __future__ import annotations
@@ -126,11 +127,16 @@ def reproduce(args: argparse.Namespace) -> Path:
         "numbers": figure.numbers,
     }
     command = f"cogail reproduce {args.name} --budget {args.budget} --seeds {seeds}"
+    trainer = runs[0].trainer
+    # Long-flag trainers (the role detector) take no budget preset: their length is in the settings.
+    trained_by = " ".join(
+        ["cogail", *trainer.command, *([] if trainer.long_flags else [f"budget={budget.budget}"])]
+    )
     report = [
         f"# {experiment.title}",
         "",
         f"`{command}` ({len(runs)} training runs: {len(experiment.variants)} variants x {seeds} seeds; "
-        f"budget `{args.budget}` = `cogail train budget={budget.budget}` on dataset `{budget.dataset}`"
+        f"budget `{args.budget}` = `{trained_by}` on dataset `{budget.dataset}`"
         + (f" with {' '.join(f'{k}={v}' for k, v in budget.train.items())}" if budget.train else "")
         + ").",
         "",

@@ -6,9 +6,14 @@
 - ``strategy_space`` (Fig. 2 / Fig. 6): ψ's codes of every held-out demonstration frame, coloured by
   strategy label, one panel per variant (its first seed's last checkpoint), with the separability
   numbers (mean over seeds) in the panel titles.
+- ``detector_curves`` (Fig. 9): the role detector's accuracy per training epoch and its held-out accuracy
+  against the number of steps read, mean and 95% t-interval over detector seeds (``role_detector.json``
+  of each run).
+- ``role_switch`` (Fig. 10): each run's role switch replayed on the held-out demos beside the upper
+  bound told the true role and the fixed-role robots (``cogail eval role-switch``'s numbers and bars).
 
 A builder returns a ``Figure``: the PNGs to draw, the numbers for ``results.json`` and the lines of the
-report. Fig. 9 / Fig. 10 (alpha-2) are more builders here and more recipes in ``eval/``.
+report.
 """
 
 from __future__ import annotations
@@ -52,14 +57,11 @@ def curves(experiment: Experiment, runs: Sequence[Run], dataset_root: Path) -> F
             per_seed[run.seed] = {int(r["update"]): float(r[metric]) for r in rows}
         updates = sorted(set.intersection(*(set(values) for values in per_seed.values())))
         table = np.array([[values[u] for u in updates] for values in per_seed.values()])  # (seeds, updates)
-        intervals = [t_interval(table[:, i]) for i in range(len(updates))]
         numbers[variant.label] = {
             "policy": variant.policy,
             "settings": variant.train,
             "updates": updates,
-            "mean": [m for m, _, _ in intervals],
-            "ci95_low": [_clip(low) for _, low, _ in intervals],
-            "ci95_high": [_clip(high) for _, _, high in intervals],
+            **_band(table),
             "per_seed": {str(seed): [values[u] for u in updates] for seed, values in per_seed.items()},
             "final": seed_summary(table[:, -1]),
             "best": seed_summary(table.max(axis=1)),
@@ -69,12 +71,7 @@ def curves(experiment: Experiment, runs: Sequence[Run], dataset_root: Path) -> F
         plt = harness.pyplot()
         fig, ax = plt.subplots(figsize=(7.5, 4.5))
         for i, (label, series) in enumerate(numbers.items()):
-            color = f"C{i % 10}"
-            ax.plot(series["updates"], series["mean"], "o-", ms=3, color=color, label=label)
-            low = np.array(series["ci95_low"], dtype=float)
-            high = np.array(series["ci95_high"], dtype=float)
-            if np.isfinite(low).any():
-                ax.fill_between(series["updates"], low, high, color=color, alpha=0.2, lw=0)
+            _draw_band(ax, series["updates"], series, f"C{i % 10}", label, "o-")
         seeds = len({r.seed for r in runs})
         ax.set(xlabel="updates (the paper's epochs)", ylabel=metric.replace("_", " "), ylim=(-0.02, 1.02))
         ax.set_title(f"{experiment.title}\nmean and 95% CI over {seeds} seeds", fontsize=10)
@@ -150,10 +147,128 @@ def strategy_space(experiment: Experiment, runs: Sequence[Run], dataset_root: Pa
     return Figure({FIGURE_FILE: draw}, numbers, lines)
 
 
+def detector_curves(experiment: Experiment, runs: Sequence[Run], dataset_root: Path) -> Figure:
+    import json
+
+    from cogail_lerobot.role_detection.training import RESULTS_FILE
+
+    numbers = {}
+    for variant in experiment.variants:
+        reports = [
+            json.loads((run.output_dir / RESULTS_FILE).read_text())
+            for run in sorted((r for r in runs if r.variant == variant), key=lambda r: r.seed)
+        ]
+        if any(report["heldout"] is None for report in reports):
+            raise ValueError(f"Variant {variant.label!r} was trained without a held-out split to measure.")
+        epochs = min(len(report["history"]) for report in reports)
+        horizon = min(len(report["heldout"]["accuracy_by_prefix"]) for report in reports)
+        per_epoch = {
+            split: np.array([[row[f"{split}_accuracy"] for row in r["history"][:epochs]] for r in reports])
+            for split in ("train", "heldout")
+        }
+        prefix = np.array([r["heldout"]["accuracy_by_prefix"][:horizon] for r in reports])
+        decided = [r["heldout"]["mean_decision_step"] for r in reports]
+        numbers[variant.label] = {
+            "policy": variant.policy,
+            "settings": variant.train,
+            "epochs": list(range(1, epochs + 1)),
+            "accuracy_by_epoch": {split: _band(table) for split, table in per_epoch.items()},
+            "prefix_lengths": list(range(1, horizon + 1)),
+            "heldout_accuracy_by_prefix": _band(prefix),
+            "heldout_accuracy": seed_summary([r["heldout"]["accuracy"] for r in reports]),
+            "mean_decision_step": seed_summary([d for d in decided if d is not None], bounds=(1, horizon)),
+            "steps_to_95pct": [r["heldout"]["steps_to_95pct"] for r in reports],
+        }
+
+    def draw(path: Path) -> None:
+        plt = harness.pyplot()
+        fig, (ax_epoch, ax_prefix) = plt.subplots(1, 2, figsize=(11, 4.2))
+        for i, (label, n) in enumerate(numbers.items()):
+            for split, style in (("train", "--"), ("heldout", "-")):
+                _draw_band(
+                    ax_epoch, n["epochs"], n["accuracy_by_epoch"][split], f"C{i}", f"{label}, {split}", style
+                )
+            _draw_band(ax_prefix, n["prefix_lengths"], n["heldout_accuracy_by_prefix"], f"C{i}", label, "-")
+        ax_epoch.set(xlabel="epoch", ylabel="accuracy after the whole sequence", title="training curve")
+        ax_prefix.set(xlabel="steps of the human's actions read", ylabel="held-out accuracy")
+        ax_prefix.set_title("held-out accuracy against prefix length")
+        for ax in (ax_epoch, ax_prefix):
+            ax.set_ylim(-0.02, 1.02)
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=8)
+        seeds = len({r.seed for r in runs})
+        fig.suptitle(f"{experiment.title}\nmean and 95% CI over {seeds} detector seeds", fontsize=10)
+        fig.tight_layout()
+        fig.savefig(path, dpi=120)
+        plt.close(fig)
+
+    lines = ["| variant | held-out accuracy | 95% CI | mean decision step | steps to 95% per seed |"]
+    lines.append("| --- " * 5 + "|")
+    for label, n in numbers.items():
+        accuracy, decision = n["heldout_accuracy"], n["mean_decision_step"]
+        step = "n/a" if not math.isfinite(decision["mean"]) else f"{decision['mean']:.1f}"
+        lines.append(
+            f"| {label} | {harness.percent(accuracy['mean'])} | {harness.interval(accuracy['ci95'])} | "
+            f"{step} | {n['steps_to_95pct']} |"
+        )
+    return Figure({FIGURE_FILE: draw}, numbers, lines)
+
+
+def role_switch(experiment: Experiment, runs: Sequence[Run], dataset_root: Path) -> Figure:
+    from cogail_lerobot.role_detection.evaluate import evaluate_role_switch
+    from cogail_lerobot.role_detection.protocol import (
+        plot_robots,
+        pooled_robots,
+        robot_summaries,
+        robot_table,
+    )
+
+    numbers, lines = {}, []
+    for variant in experiment.variants:
+        per_seed = []
+        for run in sorted((r for r in runs if r.variant == variant), key=lambda r: r.seed):
+            report = evaluate_role_switch(run.checkpoint, dataset_root)
+            per_seed.append(
+                {"seed": run.seed, "robots": robot_summaries(report), "detector": report["detector"]}
+            )
+        numbers[variant.label] = {
+            "policy": variant.policy,
+            "settings": variant.train,
+            "robots": pooled_robots(per_seed),
+            "per_seed": per_seed,
+        }
+        lines += [f"{variant.label}:", "", *robot_table(numbers[variant.label]["robots"])]
+    # One panel: the recipes compare the robots of one variant.
+    label = experiment.variants[0].label
+    files = {
+        FIGURE_FILE: lambda path: plot_robots(numbers[label]["robots"], f"{experiment.title}: {label}", path)
+    }
+    return Figure(files, numbers, lines)
+
+
 KINDS: dict[str, Callable[[Experiment, Sequence[Run], Path], Figure]] = {
     "curves": curves,
     "strategy_space": strategy_space,
+    "detector_curves": detector_curves,
+    "role_switch": role_switch,
 }
+
+
+def _band(table: np.ndarray) -> dict[str, list[float]]:
+    """Mean and 95% t-interval over the rows (seeds) of ``table`` (seeds, points), clipped to [0, 1]."""
+    intervals = [t_interval(table[:, i]) for i in range(table.shape[1])]
+    return {
+        "mean": [m for m, _, _ in intervals],
+        "ci95_low": [_clip(low) for _, low, _ in intervals],
+        "ci95_high": [_clip(high) for _, _, high in intervals],
+    }
+
+
+def _draw_band(ax, x: Sequence[int], band: dict, color: str, label: str, style: str) -> None:
+    ax.plot(x, band["mean"], style, ms=3, color=color, label=label)
+    low, high = np.array(band["ci95_low"], dtype=float), np.array(band["ci95_high"], dtype=float)
+    if np.isfinite(low).any():
+        ax.fill_between(x, low, high, color=color, alpha=0.2, lw=0)
 
 
 def _clip(value: float) -> float:

@@ -1,4 +1,4 @@
-"""The training runs of an experiment: one ``cogail train`` subprocess each, several at a time, resumable.
+"""The training runs of an experiment: one ``cogail`` subprocess each, several at a time, resumable.
 
 Every run lives in its own folder, named after what it trains, so experiments that need the same run
 (Fig. 6 and Fig. 7 both train alpha-1 and Co-GAIL) share it:
@@ -11,6 +11,10 @@ Every run lives in its own folder, named after what it trains, so experiments th
 A run whose ``run.json`` says it finished is skipped; a run that was killed after its first checkpoint
 is resumed (``resume=true``); one killed before it starts over. A folder whose ``run.json`` holds other
 arguments is refused rather than mixed into a figure it does not belong to.
+
+A run is ``cogail train`` unless its variant's policy names another trainer (``TRAINERS``): alpha-2's
+role detector alone (``cogail role-detector train``, long-form flags) or the whole role-switch recipe.
+Those two write their model only when complete, so a killed one starts over instead of resuming.
 """
 
 from __future__ import annotations
@@ -39,6 +43,27 @@ FINISHED, RESUMABLE, NEW = "finished", "resumable", "new"
 EXIT_INTERRUPTED = 130
 
 
+@dataclass(frozen=True)
+class Trainer:
+    """How one kind of run is launched and where it leaves its model."""
+
+    command: tuple[str, ...]
+    """The ``cogail`` sub-command."""
+    checkpoint: str
+    """The model's ``pretrained_model`` folder, relative to the run's output_dir."""
+    resumable: bool = False
+    long_flags: bool = False
+    """Arguments as ``--key=value`` with no presets (``cogail role-detector train``), not the short form."""
+
+
+GAIL = Trainer(("train",), f"{CHECKPOINTS_DIR}/{LAST_CHECKPOINT_LINK}/{PRETRAINED_MODEL_DIR}", resumable=True)
+TRAINERS = {
+    "cogail_role_detector": Trainer(("role-detector", "train"), PRETRAINED_MODEL_DIR, long_flags=True),
+    "cogail_role_switch": Trainer(("train",), PRETRAINED_MODEL_DIR),
+}
+"""Variant policies not trained by a single ``cogail train`` GAIL run; any other policy is ``GAIL``."""
+
+
 class RunsFailed(RuntimeError):
     """Some runs exited with an error; the others finished and are kept."""
 
@@ -51,7 +76,11 @@ class Run:
     seed: int
     root: Path
     args: tuple[str, ...]
-    """``cogail train`` arguments (short form)."""
+    """Arguments of the trainer's command."""
+
+    @property
+    def trainer(self) -> Trainer:
+        return TRAINERS.get(self.variant.policy, GAIL)
 
     @property
     def output_dir(self) -> Path:
@@ -59,8 +88,8 @@ class Run:
 
     @property
     def checkpoint(self) -> Path:
-        """The last checkpoint's ``pretrained_model`` folder."""
-        return self.output_dir / CHECKPOINTS_DIR / LAST_CHECKPOINT_LINK / PRETRAINED_MODEL_DIR
+        """The ``pretrained_model`` folder of the run's (last) model."""
+        return self.output_dir / self.trainer.checkpoint
 
     @property
     def metrics(self) -> Path:
@@ -86,11 +115,11 @@ class Run:
             )
         if info.get("status") == FINISHED and self.checkpoint.is_dir():
             return FINISHED
-        return RESUMABLE if self.checkpoint.is_dir() else NEW
+        return RESUMABLE if self.trainer.resumable and self.checkpoint.is_dir() else NEW
 
     def command(self, state: str) -> list[str]:
         resume = ["resume=true"] if state == RESUMABLE else []
-        return [sys.executable, "-m", "cogail_lerobot.cli", "train", *self.args, *resume]
+        return [sys.executable, "-m", "cogail_lerobot.cli", *self.trainer.command, *self.args, *resume]
 
     def describe(self) -> dict:
         info = json.loads((self.root / RUN_FILE).read_text()) if (self.root / RUN_FILE).is_file() else {}
@@ -98,7 +127,7 @@ class Run:
             "variant": self.variant.label,
             "seed": self.seed,
             "dir": str(self.root),
-            "command": "cogail train " + " ".join(self.args),
+            "command": " ".join(["cogail", *self.trainer.command, *self.args]),
             "status": info.get("status"),
             "seconds": info.get("seconds"),
         }
@@ -119,17 +148,26 @@ def plan_runs(
         for seed in range(seeds):
             root = base / variant.slug / f"seed_{seed}"
             settings = {**budget.train, **variant.train}
-            args = (
-                f"policy={variant.policy}",
-                f"env={experiment.env}",
-                f"budget={budget.budget}",
-                f"dataset={budget.dataset}",
-                f"dataset.root={dataset_root}",
-                f"dataset.repo_id={repo_id}",
-                f"seed={seed}",
-                f"output_dir={root / TRAIN_DIR}",
-                *(f"{key}={value}" for key, value in settings.items()),
-            )
+            if TRAINERS.get(variant.policy, GAIL).long_flags:
+                # The detector trains on the whole dataset's train split; epochs etc. come in `settings`.
+                args = (
+                    f"--dataset.root={dataset_root}",
+                    f"--seed={seed}",
+                    f"--output_dir={root / TRAIN_DIR}",
+                )
+                args += tuple(f"--{key}={value}" for key, value in settings.items())
+            else:
+                args = (
+                    f"policy={variant.policy}",
+                    f"env={experiment.env}",
+                    f"budget={budget.budget}",
+                    f"dataset={budget.dataset}",
+                    f"dataset.root={dataset_root}",
+                    f"dataset.repo_id={repo_id}",
+                    f"seed={seed}",
+                    f"output_dir={root / TRAIN_DIR}",
+                    *(f"{key}={value}" for key, value in settings.items()),
+                )
             runs.append(Run(variant, seed, root.resolve(), args))
     return runs
 

@@ -74,7 +74,11 @@ def _parser() -> argparse.ArgumentParser:
     recipe = commands.add_parser(
         "recipe",
         help="split by role, train both role policies and the detector, assemble",
-        description="The whole alpha-2 recipe (key=value arguments, as `cogail train`).",
+        description="The whole alpha-2 recipe (key=value arguments, as `cogail train`): "
+        "env=fetch_quest|handover budget=tiny|small|paper output_dir=DIR [seed=S] "
+        "[policy=cogail_alpha1|cogail, the role policies' preset; `cogail train policy=cogail_role_switch` "
+        "uses cogail_alpha1] [detector.<field>=V, detector.epochs=N] [role_switch.switch_rule=follow|commit] "
+        "[any `cogail train` key=value, for both role runs].",
     )
     recipe.add_argument("args", nargs="*", metavar="key=value")
 

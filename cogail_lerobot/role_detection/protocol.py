@@ -1,0 +1,137 @@
+"""``cogail eval role-switch``: the role-switching robot against the upper bound and the fixed roles.
+
+Replays the held-out demos of the dataset against each ``cogail_role_switch`` checkpoint three ways
+(``role_detection.evaluate``): the detector picks the role policy (role switch), the robot is told the
+demo's true role (upper bound), and the robot keeps one role whatever the human does (fixed role r).
+Success rates carry Wilson intervals over the episodes; several checkpoints (one per training seed) add
+the 95% t-interval over them. Writes ``results.json``, ``report.md`` and ``role_switch_success.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from cogail_lerobot.evaluation import harness
+from cogail_lerobot.evaluation.metrics import seed_summary, wilson_interval
+
+PROTOCOL = "role-switch"
+FIGURE = "role_switch_success.png"
+ROLE_SWITCH, UPPER_BOUND = "role_switch", "upper_bound"
+FIXED_PREFIX = "fixed_role_"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--switch_rule", choices=("follow", "commit"), help="default: the checkpoint's")
+    parser.add_argument("--confidence", type=float, help="probability at which commit locks")
+
+
+def main(argv: list[str] | None = None) -> int:
+    return harness.protocol_main(PROTOCOL, __doc__ or "", add_arguments, run, argv)
+
+
+def run(args: argparse.Namespace) -> str:
+    """Evaluate every checkpoint; write the outputs; return the summary line."""
+    from cogail_lerobot.data.recipes import default_root
+    from cogail_lerobot.role_detection.evaluate import evaluate_role_switch
+
+    if args.dataset_root is None and args.dataset_repo_id is None:
+        raise ValueError("Name the dataset: --dataset.root=DIR or --dataset.repo_id=REPO_ID.")
+    root = args.dataset_root or default_root(args.dataset_repo_id)
+    per_policy = []
+    for path in args.policy_paths:
+        if not (path / "config.json").is_file():
+            raise FileNotFoundError(
+                f"{path} is not a checkpoint (no config.json); pass the role switch's pretrained_model "
+                "folder, e.g. RUN/pretrained_model of `cogail train policy=cogail_role_switch ...`."
+            )
+        report = evaluate_role_switch(
+            path, root, args.split, args.switch_rule, args.confidence, device=args.device
+        )
+        per_policy.append(report | {"robots": robot_summaries(report)})
+    results = {
+        "protocol": PROTOCOL,
+        "config": harness.config_of(args),
+        "versions": harness.versions(),
+        "policies": per_policy,
+        "robots": pooled_robots(per_policy),
+    }
+    output_dir = args.output_dir or harness.default_output_dir(PROTOCOL)
+    title = f"Role switch vs upper bound vs fixed roles ({per_policy[0]['env']}, {args.split} replay)"
+    path = harness.write_outputs(
+        output_dir,
+        results,
+        "\n".join([f"# {title}", "", f"![{FIGURE}]({FIGURE})", "", *robot_table(results["robots"])]),
+        {FIGURE: lambda p: plot_robots(results["robots"], title, p)},
+    )
+    robots = results["robots"]
+    parts = ", ".join(f"{name} {harness.percent(r['success_rate'])}" for name, r in robots.items())
+    return f"role-switch replay success: {parts} ({len(per_policy)} checkpoint(s)) -> {path}"
+
+
+def robot_summaries(report: dict) -> dict[str, dict]:
+    """Success count, rate and Wilson interval of each robot of one ``evaluate_role_switch`` report."""
+    robots = {ROLE_SWITCH: report[ROLE_SWITCH], UPPER_BOUND: report[UPPER_BOUND]}
+    robots |= {f"{FIXED_PREFIX}{role}": summary for role, summary in report["fixed_role"].items()}
+    summaries = {}
+    for name, summary in robots.items():
+        n = summary["num_episodes"]
+        wins = round(summary["success_rate"] * n)
+        summaries[name] = {
+            "episodes": n,
+            "successes": wins,
+            "success_rate": wins / n,
+            "ci95": list(wilson_interval(wins, n)),
+            "success_rate_by_role": summary["success_rate_by_role"],
+        }
+    return summaries
+
+
+def pooled_robots(per_policy: Sequence[dict]) -> dict[str, dict]:
+    """Each robot over every checkpoint: the Wilson interval of the pooled episodes beside the
+    t-interval of the per-checkpoint rates (NaN for one checkpoint)."""
+    pooled = {}
+    for name in per_policy[0]["robots"]:
+        wins = sum(p["robots"][name]["successes"] for p in per_policy)
+        n = sum(p["robots"][name]["episodes"] for p in per_policy)
+        pooled[name] = {
+            "episodes": n,
+            "successes": wins,
+            "success_rate": wins / n,
+            "ci95": list(wilson_interval(wins, n)),
+            "over_checkpoints": seed_summary([p["robots"][name]["success_rate"] for p in per_policy]),
+        }
+    return pooled
+
+
+def plot_robots(robots: dict[str, dict], title: str, path: Path) -> None:
+    """Bars of each robot's success with its 95% Wilson interval over the pooled episodes."""
+    plt = harness.pyplot()
+    names = list(robots)
+    rates = np.array([robots[n]["success_rate"] for n in names])
+    ci = np.array([robots[n]["ci95"] for n in names]).T
+    fig, ax = plt.subplots(figsize=(1.4 * len(names) + 2.5, 4.2))
+    colors = [f"C{i % 10}" for i in range(len(names))]
+    ax.bar(range(len(names)), rates, yerr=[rates - ci[0], ci[1] - rates], color=colors, capsize=4)
+    ax.set_xticks(range(len(names)), [n.replace("_", " ") for n in names], fontsize=8)
+    ax.set(ylabel="replay success", ylim=(0, 1.05))
+    ax.set_title(f"{title}\n95% Wilson intervals over {robots[names[0]]['episodes']} episodes", fontsize=9)
+    ax.grid(axis="y", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def robot_table(robots: dict[str, dict]) -> list[str]:
+    """The report's table of the robots (shared with ``cogail reproduce fig10``)."""
+    lines = ["| robot | success | 95% CI (episodes) | 95% CI (checkpoints) |", "| --- " * 4 + "|"]
+    for name, robot in robots.items():
+        lines.append(
+            f"| {name.replace('_', ' ')} | {robot['successes']}/{robot['episodes']} "
+            f"({harness.percent(robot['success_rate'])}) | {harness.interval(robot['ci95'])} | "
+            f"{harness.interval(robot['over_checkpoints']['ci95'])} |"
+        )
+    return [*lines, "", "All numbers (per checkpoint, per role, detector accuracy): `results.json`.", ""]
