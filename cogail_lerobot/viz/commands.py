@@ -59,7 +59,9 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run a checkpoint in the batched simulator and record its episodes. Partners: self "
         "(the policy plays both agents, z drawn from the prior), replay (the human replays held-out demos "
         "from their own first scenes and ψ infers z every step, as in the replay evaluation), scripted "
-        "(the scripted demonstrator's human plays alone, closed-loop, and ψ infers z from its actions).",
+        "(the scripted demonstrator's human plays alone, closed-loop, and ψ infers z from its actions). A "
+        "cogail_role_switch checkpoint (replay or scripted) also records its detector's role probabilities, "
+        "the acting role and the partner's true role.",
     )
     _add_policy(rollout)
     rollout.add_argument(
@@ -201,6 +203,8 @@ def _run(args: argparse.Namespace) -> str:
 def _rollout(args: argparse.Namespace, policy, root: Path | None) -> str:
     from cogail_lerobot.viz.rollout import (
         check_policy,
+        co_policy,
+        discriminator_config,
         find_discriminator,
         load_discriminator,
         record_rollouts,
@@ -218,7 +222,8 @@ def _rollout(args: argparse.Namespace, policy, root: Path | None) -> str:
     if (args.demo_episodes is not None or args.split is not None) and args.partner != "replay":
         raise ValueError("--episode and --split pick the demos to replay; pass them with --partner replay.")
     policy = check_policy(policy, str(args.policy_path), args.env)
-    config = policy.config
+    # A role switch's parts share the co-policy's sizes; its own config names the checkpoint's type.
+    config, sizes = policy.config, co_policy(policy).config
     # fps None: the env's own control rate, unless a replayed dataset says otherwise.
     demos, fps = None, None
     if args.partner == "replay":
@@ -226,8 +231,9 @@ def _rollout(args: argparse.Namespace, policy, root: Path | None) -> str:
     disc_path = args.discriminator or find_discriminator(args.policy_path)
     disc = None
     if disc_path is not None:
-        disc = load_discriminator(disc_path, config.history * config.state_dim, config.action_dim)
-        disc.to(policy.model.log_std.device)
+        loss, hidden = discriminator_config(args.policy_path)
+        disc = load_discriminator(disc_path, sizes.history * sizes.state_dim, sizes.action_dim, loss, hidden)
+        disc.to(co_policy(policy).model.log_std.device)
     episodes = run_rollouts(
         policy,
         args.partner,
@@ -248,6 +254,8 @@ def _rollout(args: argparse.Namespace, policy, root: Path | None) -> str:
         "partner": args.partner,
         "discriminator": disc_path or "none found: reward not logged (pass --discriminator PATH)",
     }
+    if disc is not None:
+        describe["discriminator loss"] = disc.loss
     if args.env != "fetch_quest":
         describe["env"] = args.env
     app_id = f"cogail_viz/rollout/{env_tag}{config.type}/{args.partner}"

@@ -20,13 +20,20 @@ The scene shows the state before every action plus the state the last action rea
 of L steps has L + 1 scene frames and L frames of actions, codes and reward. A handover episode also
 ends when the hammer drops. Its scene draws the table on the side of the episode's giver, and the
 strategy's handover point where the partner has a strategy (a replayed demo's label); a self-play code
-is no strategy label. The reward is the GAIL discriminator's logit, logged when the checkpoint comes
-with a discriminator (see ``find_discriminator``); without one the reward plot stays empty and the
-episode's table says so.
+is no strategy label. The reward is the GAIL discriminator's score (the logit of a ``bce`` one, the
+bounded output of an ``ls`` one, as the checkpoint's ``train_config.json`` says), logged when the
+checkpoint comes with a discriminator (see ``find_discriminator``); without one the reward plot stays
+empty and the episode's table says so.
+
+An alpha-2 role switch (``cogail_role_switch``) plays with a partner (replay or scripted): it acts
+through its own ``select_action``, and every step records the detector's role probabilities, the role
+whose policy acted and the partner's true role (a replayed demo's role label, the handover's giver, or
+a scripted Fetch-Quest human's strategy % 2).
 """
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,7 +42,8 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 import rerun as rr
 import torch
-from lerobot.utils.constants import TRAINING_STATE_DIR
+from lerobot.configs.train import TRAIN_CONFIG_NAME
+from lerobot.utils.constants import OBS_STATE, TRAINING_STATE_DIR
 from safetensors.torch import load_file
 from torch import nn
 
@@ -45,7 +53,9 @@ from cogail_lerobot.envs.fetch_quest.layout import ACTION_NAMES, MAX_STEPS, STAT
 from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim, StateHistory
 from cogail_lerobot.envs.handover import state as handover_state
 from cogail_lerobot.experts.fetch_quest import TASK, ScriptedHuman
+from cogail_lerobot.policies.cogail.configuration_cogail import OBS_HUMAN_ACTION
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy, uniform_codes
+from cogail_lerobot.policies.cogail_role_switch.modeling_cogail_role_switch import CogailRoleSwitchPolicy
 from cogail_lerobot.viz.blueprint import SCENE, episode_layout, episodes_blueprint
 from cogail_lerobot.viz.recording import (
     ENTITY_EVENTS,
@@ -70,8 +80,10 @@ ACTION_GROUP = "action"
 LATENT_GROUP = "latent"
 REWARD_GROUP = "reward"
 PARTNER_GROUP = "partner"
+ROLE_GROUP = "role_detector"
 ROLLOUT_SERIES = ((ACTION_GROUP, "action"), (LATENT_GROUP, "z and ψ's estimate"), (REWARD_GROUP, "reward"))
 PARTNER_SERIES = (PARTNER_GROUP, "partner's strategy")
+ROLE_SERIES = (ROLE_GROUP, "role detector: p(role), acting and true role")
 
 
 @dataclass(frozen=True)
@@ -123,6 +135,13 @@ class RolloutEpisode:
     None in self-play."""
     partner_seed: int | None = None
     """Seed of the scripted partner's variation (and of its handover scene)."""
+    role_probabilities: np.ndarray | None = None
+    """(L, R) a role switch's detector probabilities each action was chosen on; None for a co-policy."""
+    acting_role: np.ndarray | None = None
+    """(L,) the role whose policy acted at each step (a role switch's)."""
+    true_role: np.ndarray | None = None
+    """(L,) the partner's true role at each step, beside a role switch's: a replayed demo's role label,
+    the handover's giver, or a scripted Fetch-Quest human's strategy % 2."""
 
     def __len__(self) -> int:
         return len(self.actions)
@@ -134,13 +153,20 @@ def check_env(env: str) -> RolloutEnv:
     return ROLLOUT_ENVS[env]
 
 
-def check_policy(policy: nn.Module, where: str, env: str = "fetch_quest") -> CogailPolicy:
-    """The policy, after making sure it is a co-policy that reads ``env``'s raw states and actions."""
+def check_policy(
+    policy: nn.Module, where: str, env: str = "fetch_quest"
+) -> CogailPolicy | CogailRoleSwitchPolicy:
+    """The policy, after making sure it is a co-policy (or a role switch over co-policies) that reads
+    ``env``'s raw states and actions."""
     task = check_env(env)
+    if isinstance(policy, CogailRoleSwitchPolicy):
+        for role, part in enumerate(policy.role_policies):
+            check_policy(part, f"{where} (role policy {role})", env)
+        return policy
     if not isinstance(policy, CogailPolicy):
         raise ValueError(
             f"{where} is a {type(policy).__name__}; rollouts drive Co-GAIL co-policies (types cogail, "
-            "cogail_alpha1, ma_gail, cogail_bc)."
+            "cogail_alpha1, ma_gail, cogail_bc) and role switches over them (cogail_role_switch)."
         )
     config = policy.config
     sizes = (len(task.state_names), len(task.action_names))
@@ -162,8 +188,22 @@ def find_discriminator(policy_path: Path) -> Path | None:
     return path if path.is_file() else None
 
 
-def load_discriminator(path: Path, obs_dim: int, action_dim: int) -> nn.Module:
-    """The trainer's discriminator from its safetensors weights; the hidden width is read from them."""
+def discriminator_config(policy_path: Path) -> tuple[str, int | None]:
+    """(``disc_loss``, ``disc_hidden``) of the run that trained the checkpoint at ``policy_path``, from its
+    ``train_config.json``; ("bce", None) without one. The weights of both losses have the same names, so
+    only the run's config tells which network they belong to."""
+    path = Path(policy_path) / TRAIN_CONFIG_NAME
+    if not path.is_file():
+        return "bce", None
+    config = json.loads(path.read_text())
+    return config.get("disc_loss", "bce"), config.get("disc_hidden")
+
+
+def load_discriminator(
+    path: Path, obs_dim: int, action_dim: int, loss: str = "bce", hidden: int | None = None
+) -> nn.Module:
+    """The trainer's discriminator of ``loss`` from its safetensors weights; the hidden width is read from
+    them and must match ``hidden`` (the run's ``disc_hidden``) when given."""
     from cogail_lerobot.gail.discriminator import Discriminator
 
     path = Path(path)
@@ -180,7 +220,12 @@ def load_discriminator(path: Path, obs_dim: int, action_dim: int) -> nn.Module:
             f"policy's history and joint action make {obs_dim + action_dim} inputs. Pass the discriminator "
             "saved with this checkpoint."
         )
-    disc = Discriminator(obs_dim, action_dim, hidden=first.shape[0])
+    if hidden is not None and first.shape[0] != hidden:
+        raise ValueError(
+            f"{path} has {first.shape[0]} hidden units, but the run's train_config.json says disc_hidden="
+            f"{hidden}. Pass the discriminator saved with this checkpoint."
+        )
+    disc = Discriminator(obs_dim, action_dim, hidden=first.shape[0], loss=loss)
     disc.load_state_dict(weights)
     return disc.eval()
 
@@ -244,7 +289,7 @@ class ReplayDemo:
 
 @torch.no_grad()
 def run_rollouts(
-    policy: CogailPolicy,
+    policy: CogailPolicy | CogailRoleSwitchPolicy,
     partner: str,
     num_episodes: int = 4,
     demos: Sequence[ReplayDemo] | None = None,
@@ -278,7 +323,7 @@ def run_rollouts(
     seeds, roles = None, [role] * n
     if partner == "replay":
         players = ReplayHuman(
-            [d.actions for d in demos], policy.config.human_action_dim, [d.strategy for d in demos]
+            [d.actions for d in demos], co_policy(policy).config.human_action_dim, [d.strategy for d in demos]
         )
         roles = [d.role for d in demos]
         seeds = np.array([d.seed for d in demos], dtype=np.int64)
@@ -305,7 +350,18 @@ def run_rollouts(
             episode.demo = demos[e].index
         elif partner == "scripted":
             episode.partner_seed = seed + e
+        if episode.acting_role is not None:
+            episode.true_role = _true_role(episode, demos[e].role if partner == "replay" else None)
     return episodes
+
+
+def _true_role(episode: RolloutEpisode, demo_role: int | None) -> np.ndarray:
+    """(L,) the partner's role: a replayed demo's label, else the handover's giver, else (a scripted
+    Fetch-Quest human) its strategy % 2, as its demonstrations are labelled."""
+    known = demo_role if demo_role is not None else episode.role
+    if known is not None:
+        return np.full(len(episode), known, dtype=np.int64)
+    return episode.partner_strategy % 2
 
 
 def _scripted_partner(
@@ -344,8 +400,13 @@ def _demo_scenes(sim: HandoverVectorSim, seeds: np.ndarray, roles: Sequence[int]
     return HANDOVER.start_scenes(sim, seeds, np.asarray(roles, dtype=np.int64))
 
 
+def co_policy(policy: CogailPolicy | CogailRoleSwitchPolicy) -> CogailPolicy:
+    """The co-policy whose sizes and history a rollout keeps: a role switch's parts share them."""
+    return policy.role_policies[0] if isinstance(policy, CogailRoleSwitchPolicy) else policy
+
+
 def play_rollouts(
-    policy: CogailPolicy,
+    policy: CogailPolicy | CogailRoleSwitchPolicy,
     sim: Simulator,
     partner: Partner | None,
     first_states: np.ndarray,
@@ -359,9 +420,16 @@ def play_rollouts(
     step, and the robot plays the actor's mean for that z. Without a partner the policy plays both halves
     for one z per episode from its prior U(-1, 1)^d (drawn from ``seed``) and ψ's estimate is read back
     from the human half it chose. An episode ends at success, failure, the step cap, or the end of the
-    partner's ``lengths``.
+    partner's ``lengths``. A role switch acts through its ``select_action`` (detector, switch rule, the
+    chosen role's policy), so it needs a partner; z and ψ's estimate are then the acting policy's.
     """
-    config, model = policy.config, policy.model
+    switch = policy if isinstance(policy, CogailRoleSwitchPolicy) else None
+    if switch is not None and partner is None:
+        raise ValueError(
+            "A cogail_role_switch rollout needs a partner whose role it detects: pass --partner replay "
+            "(with --dataset.root=DIR) or --partner scripted."
+        )
+    config, model = co_policy(policy).config, co_policy(policy).model
     device, a_h, n = model.log_std.device, config.human_action_dim, sim.num_envs
     history = StateHistory(n, config.history, config.state_dim)
     history.reset(first_states)
@@ -379,6 +447,11 @@ def play_rollouts(
     rec_z, rec_psi = np.zeros((horizon, n, d), np.float32), np.zeros((horizon, n, d), np.float32)
     rec_reward = np.zeros((horizon, n), np.float32)
     rec_strategy = np.zeros((horizon, n), np.int64)
+    if switch is not None:
+        switch.reset()
+        rec_p = np.zeros((horizon, n, len(switch.role_policies)), np.float32)
+        rec_acting = np.zeros((horizon, n), np.int64)
+        rows = torch.arange(n, device=device)
     lengths, success = np.zeros(n, np.int64), np.zeros(n, bool)
     ended_by = np.full(n, "", dtype=object)
     active = np.ones(n, bool)
@@ -392,8 +465,16 @@ def play_rollouts(
             human = torch.from_numpy(np.asarray(partner.act(sim, history.buffer), dtype=np.float32)).to(
                 device
             )
-            z = _psi(model, obs, human)
-            joint = torch.cat([human, model.actor(obs, z)[:, a_h:]], dim=1)
+            if switch is None:
+                z = _psi(model, obs, human)
+                robot = model.actor(obs, z)[:, a_h:]
+            else:
+                # The role policies keep their own histories of the frames fed here, equal to ``obs``.
+                robot = switch.select_action({OBS_STATE: obs[:, -s:], OBS_HUMAN_ACTION: human})
+                acting = switch.last_roles.to(device)
+                z = torch.stack([_psi(p.model, obs, human) for p in switch.role_policies])[acting, rows]
+                rec_p[t], rec_acting[t] = switch.last_probabilities.cpu().numpy(), acting.cpu().numpy()
+            joint = torch.cat([human, robot], dim=1)
             estimate = z
             if has_strategies:
                 rec_strategy[t] = partner.strategies
@@ -431,6 +512,8 @@ def play_rollouts(
             ended_by=str(ended_by[e]),
             role=None if roles is None else int(roles[e]),
             partner_strategy=rec_strategy[: lengths[e], e].copy() if has_strategies else None,
+            role_probabilities=rec_p[: lengths[e], e].copy() if switch is not None else None,
+            acting_role=rec_acting[: lengths[e], e].copy() if switch is not None else None,
         )
         for e in range(n)
     ]
@@ -480,6 +563,13 @@ def log_rollout(
         log_series(
             rec, f"{prefix}/{PARTNER_GROUP}", step_times, episode.partner_strategy[:, None], ["strategy"]
         )
+    if episode.role_probabilities is not None:
+        roles = [episode.role_probabilities, episode.acting_role[:, None]]
+        names = [f"p_role_{r}" for r in range(episode.role_probabilities.shape[1])] + ["acting_role"]
+        if episode.true_role is not None:
+            roles.append(episode.true_role[:, None])
+            names.append("true_role")
+        log_series(rec, f"{prefix}/{ROLE_GROUP}", step_times, np.concatenate(roles, axis=1), names)
     log_info(rec, f"{prefix}/{ENTITY_INFO}", title, info)
     end = frames[-1:]
     log_events(rec, f"{prefix}/{ENTITY_EVENTS}", end, end / fps, [f"episode ends: {episode.ended_by}"])
@@ -520,12 +610,7 @@ def record_rollouts(
     scene, task = SCENES[env], _task_text(env)
     titles = [f"rollout {i}{_partner_title(e)}" for i, e in enumerate(episodes)]
     tabs = [
-        episode_layout(
-            rollout_prefix(i),
-            title,
-            scene,
-            ROLLOUT_SERIES if e.partner_strategy is None else (*ROLLOUT_SERIES, PARTNER_SERIES),
-        )
+        episode_layout(rollout_prefix(i), title, scene, _series(e))
         for i, (e, title) in enumerate(zip(episodes, titles, strict=True))
     ]
     with open_recording(application_id, episodes_blueprint(tabs, fps), output) as rec:
@@ -548,6 +633,13 @@ def record_rollouts(
             elif episode.z.shape[1]:
                 info["z"] = "(" + ", ".join(f"{v:.3f}" for v in episode.z[0]) + ")"
             log_rollout(rec, i, episode, info, title, fps, env)
+
+
+def _series(episode: RolloutEpisode) -> tuple[tuple[str, str], ...]:
+    """The plots of an episode's tab: those it has data for beyond the common ones."""
+    partner = () if episode.partner_strategy is None else (PARTNER_SERIES,)
+    roles = () if episode.role_probabilities is None else (ROLE_SERIES,)
+    return (*ROLLOUT_SERIES, *partner, *roles)
 
 
 def _partner_title(episode: RolloutEpisode) -> str:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 import torch
@@ -17,6 +19,7 @@ from cogail_lerobot.gail.discriminator import Discriminator
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
 from cogail_lerobot.policies.ma_gail.configuration_ma_gail import MaGailConfig
 from cogail_lerobot.viz import commands
+from cogail_lerobot.viz.rollout import discriminator_config, find_discriminator, load_discriminator
 from cogail_lerobot.viz.scene_fetch import agent_cells
 
 HISTORY = 3
@@ -270,3 +273,28 @@ def test_a_checkpoint_for_another_state_is_refused(make_checkpoint, tmp_path, ca
 def test_a_folder_without_a_checkpoint_is_refused(tmp_path, capsys):
     assert _rollout(tmp_path, tmp_path / "x.rrd") == 2
     assert "not a policy checkpoint" in capsys.readouterr().err
+
+
+def test_an_ls_discriminator_is_rebuilt_as_ls_from_the_runs_train_config(make_checkpoint, tmp_path):
+    ckpt = make_checkpoint(history=HISTORY, name="train/checkpoints/000002")
+    torch.manual_seed(4)
+    disc = Discriminator(HISTORY * 10, 4, hidden=16, loss="ls").eval()
+    (ckpt.parent / TRAINING_STATE_DIR).mkdir()
+    save_model(disc, str(ckpt.parent / TRAINING_STATE_DIR / DISCRIMINATOR_FILE))
+    (ckpt / "train_config.json").write_text(json.dumps({"disc_loss": "ls", "disc_hidden": 16}))
+    obs, actions = torch.randn(8, HISTORY * 10) * 3, torch.randn(8, 4) * 3
+
+    loaded = load_discriminator(find_discriminator(ckpt), HISTORY * 10, 4, *discriminator_config(ckpt))
+    with torch.no_grad():
+        torch.testing.assert_close(loaded(obs, actions), disc(obs, actions))
+        # The same weights read as the default BCE network score differently.
+        as_bce = load_discriminator(find_discriminator(ckpt), HISTORY * 10, 4)
+        assert not torch.allclose(as_bce(obs, actions), disc(obs, actions), atol=1e-3)
+    assert loaded.loss == "ls"
+
+
+def test_a_discriminator_whose_width_disagrees_with_the_train_config_is_refused(make_checkpoint, tmp_path):
+    path = tmp_path / "disc.safetensors"
+    save_model(Discriminator(HISTORY * 10, 4, hidden=16), str(path))
+    with pytest.raises(ValueError, match="disc_hidden=32"):
+        load_discriminator(path, HISTORY * 10, 4, "bce", 32)
