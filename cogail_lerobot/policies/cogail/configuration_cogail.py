@@ -140,19 +140,7 @@ class CogailConfig(PreTrainedConfig):
         return None
 
     def validate_features(self) -> None:
-        state = self.robot_state_feature
-        if state is None or state.type is not FeatureType.STATE or len(state.shape) != 1:
-            raise ValueError(
-                f"{self.type} needs a 1-D `{OBS_STATE}` input feature (one state frame); got input features "
-                f"{ {k: tuple(f.shape) for k, f in (self.input_features or {}).items()} }."
-            )
-        action = self.action_feature
-        if action is None or len(action.shape) != 1 or action.shape[0] % 2:
-            raise ValueError(
-                f"{self.type} needs a 1-D `{ACTION}` output feature of even size (human half, then robot "
-                f"half); got output features "
-                f"{ {k: tuple(f.shape) for k, f in (self.output_features or {}).items()} }."
-            )
+        validate_joint_features(self)
 
     @property
     def observation_delta_indices(self) -> list[int]:
@@ -165,3 +153,20 @@ class CogailConfig(PreTrainedConfig):
     @property
     def reward_delta_indices(self) -> None:
         return None
+
+
+def validate_joint_features(config: PreTrainedConfig) -> None:
+    """Refuse features that are not one 1-D state frame and a 1-D joint action (human half, robot half)."""
+    state = config.robot_state_feature
+    if state is None or state.type is not FeatureType.STATE or len(state.shape) != 1:
+        raise ValueError(
+            f"{config.type} needs a 1-D `{OBS_STATE}` input feature (one state frame); got input features "
+            f"{ {k: tuple(f.shape) for k, f in (config.input_features or {}).items()} }."
+        )
+    action = config.action_feature
+    if action is None or len(action.shape) != 1 or action.shape[0] % 2:
+        raise ValueError(
+            f"{config.type} needs a 1-D `{ACTION}` output feature of even size (human half, then robot "
+            f"half); got output features "
+            f"{ {k: tuple(f.shape) for k, f in (config.output_features or {}).items()} }."
+        )

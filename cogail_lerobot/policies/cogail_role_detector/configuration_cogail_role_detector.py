@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from lerobot.configs import FeatureType, PreTrainedConfig
+from lerobot.configs import PreTrainedConfig
 from lerobot.optim import AdamConfig
-from lerobot.utils.constants import ACTION, OBS_STATE
+
+from cogail_lerobot.policies.cogail.configuration_cogail import validate_joint_features
 
 RNN_TYPES = ("gru", "lstm")
 
@@ -97,18 +98,7 @@ class CogailRoleDetectorConfig(PreTrainedConfig):
         return None
 
     def validate_features(self) -> None:
-        state = self.robot_state_feature
-        if state is None or state.type is not FeatureType.STATE or len(state.shape) != 1:
-            raise ValueError(
-                f"{self.type} needs a 1-D `{OBS_STATE}` input feature; got input features "
-                f"{ {k: tuple(f.shape) for k, f in (self.input_features or {}).items()} }."
-            )
-        action = self.action_feature
-        if action is None or len(action.shape) != 1 or action.shape[0] % 2:
-            raise ValueError(
-                f"{self.type} reads the human half of a 1-D `{ACTION}` feature of even size; got output "
-                f"features { {k: tuple(f.shape) for k, f in (self.output_features or {}).items()} }."
-            )
+        validate_joint_features(self)
 
     @property
     def observation_delta_indices(self) -> None:
