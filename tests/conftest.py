@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
+import subprocess
+import sys
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
@@ -142,3 +145,23 @@ def handover_tiny_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp_path_factory.mktemp("handover") / "handover_tiny"
     build_dataset(load_recipe("handover_tiny"), root=root, progress=False, workers=2)
     return root
+
+
+@pytest.fixture
+def lerobot_eval() -> Callable[..., dict]:
+    """``lerobot_eval(checkpoint, out, *flags, env=None)``: see ``run_lerobot_eval``."""
+    return run_lerobot_eval
+
+
+def run_lerobot_eval(checkpoint: Path, out: Path, *flags: str, env: dict[str, str] | None = None) -> dict:
+    """Run LeRobot's own `lerobot-eval` CLI on ``checkpoint`` (CPU, output in ``out``) with the env and
+    eval ``flags``; returns the ``overall`` block of its ``eval_info.json``."""
+    command = [
+        str(Path(sys.executable).with_name("lerobot-eval")),
+        f"--policy.path={checkpoint}",
+        *flags,
+        "--policy.device=cpu",
+        f"--output_dir={out}",
+    ]
+    subprocess.run(command, check=True, env={**os.environ, **(env or {})}, timeout=600)
+    return json.loads((out / "eval_info.json").read_text())["overall"]

@@ -5,10 +5,7 @@ from __future__ import annotations
 
 import json
 import multiprocessing
-import os
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -116,20 +113,17 @@ def test_a_handover_checkpoint_runs_in_lerobot_evals_loop(tiny_run):
 
 
 @pytest.mark.slow
-def test_lerobot_eval_scores_a_handover_checkpoint(tiny_run, tmp_path):
+def test_lerobot_eval_scores_a_handover_checkpoint(tiny_run, tmp_path, lerobot_eval):
     out = tmp_path / "eval"
-    command = [
-        str(Path(sys.executable).with_name("lerobot-eval")),
-        f"--policy.path={tiny_run / 'checkpoints' / 'last' / 'pretrained_model'}",
+    overall = lerobot_eval(
+        tiny_run / "checkpoints" / "last" / "pretrained_model",
+        out,
         "--env.type=cogail_handover",
         "--env.episode_length=20",
         "--env.role=1",
         "--eval.n_episodes=1",
         "--eval.batch_size=1",
-        "--policy.device=cpu",
-        f"--output_dir={out}",
-    ]
-    subprocess.run(command, check=True, env={**os.environ, "MUJOCO_GL": "egl"}, timeout=600)
-    overall = json.loads((out / "eval_info.json").read_text())["overall"]
+        env={"MUJOCO_GL": "egl"},
+    )
     assert overall["n_episodes"] == 1 and overall["pc_success"] == 0.0
     assert len(list((out / "videos").rglob("*.mp4"))) == 1

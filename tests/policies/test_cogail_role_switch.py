@@ -8,10 +8,6 @@ current dx: role 1 if it is positive, sure of it once |dx| is not tiny; before a
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -243,22 +239,18 @@ def test_config_rejects_bad_fields():
 
 
 @pytest.mark.slow
-def test_lerobot_eval_runs_a_role_switch_checkpoint_in_self_play(tmp_path):
+def test_lerobot_eval_runs_a_role_switch_checkpoint_in_self_play(tmp_path, lerobot_eval):
     checkpoint = tmp_path / "switch"
     switch().save_pretrained(checkpoint)
     for processor in make_pre_post_processors(switch().config):
         processor.save_pretrained(checkpoint)
-    out = tmp_path / "eval"
-    command = [
-        str(Path(sys.executable).with_name("lerobot-eval")),
-        f"--policy.path={checkpoint}",
+    overall = lerobot_eval(
+        checkpoint,
+        tmp_path / "eval",
         "--env.type=cogail_fetch",
         "--env.episode_length=10",
         "--eval.n_episodes=2",
         "--eval.batch_size=2",
-        "--policy.device=cpu",
-        f"--output_dir={out}",
-    ]
-    subprocess.run(command, check=True, env={**os.environ, "SDL_VIDEODRIVER": "dummy"}, timeout=300)
-    overall = json.loads((out / "eval_info.json").read_text())["overall"]
+        env={"SDL_VIDEODRIVER": "dummy"},
+    )
     assert overall["n_episodes"] == 2 and overall["pc_success"] == 0.0
