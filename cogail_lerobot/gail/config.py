@@ -12,6 +12,8 @@ experiment; ``cogail train ... env=handover`` sets the handover's (see ``presets
 
 from __future__ import annotations
 
+import os
+import shutil
 from dataclasses import dataclass
 
 from lerobot.configs.default import DatasetConfig
@@ -22,6 +24,14 @@ from cogail_lerobot.gail.simulators import training_env
 
 GAIL_POLICY_TYPES = ("cogail", "cogail_alpha1", "ma_gail", "cogail_bc")
 """Policy types this trainer knows; ``cogail_bc`` stops after the behaviour-cloning phase."""
+
+COMPILE_MIN_UPDATES = 100
+"""Runs this long compile their losses by default: at ~1 s per update, the ~30 s compile pays back."""
+
+
+def cpp_compiler() -> str | None:
+    """The C++ compiler torch.compile's CPU backend would call (``$CXX``, else g++), if installed."""
+    return shutil.which(os.environ.get("CXX", "g++"))
 
 
 @dataclass
@@ -74,6 +84,10 @@ class GailTrainConfig(TrainPipelineConfig):
             is missing; without one, a missing dataset is an error.
         eval_episodes: Held-out episodes replayed at each evaluation, evenly spaced over the split so
             that every role and strategy is in it (0 = all of them).
+        compile_losses: Compile the PPO and discriminator losses with ``torch.compile``: about 1.5x faster
+            minibatch steps after a one-off compilation of some 30 s, which needs a C++ compiler (``$CXX``
+            or g++). None (the default) compiles for runs of at least ``COMPILE_MIN_UPDATES`` updates
+            when a compiler is found; short runs (tests, ``budget=tiny``) stay eager.
         torch_threads: Torch intra-op threads; the networks are small, so more threads mostly add
             synchronisation (the original also ran on one).
         log_freq: Log every N updates. save_freq: checkpoint every N updates (and at the end).
@@ -119,6 +133,7 @@ class GailTrainConfig(TrainPipelineConfig):
 
     # Evaluation, checkpoints, logging (in updates), compute.
     eval_episodes: int = 0
+    compile_losses: bool | None = None
     torch_threads: int = 1
     log_freq: int = 1
     save_freq: int = 100
@@ -134,6 +149,13 @@ class GailTrainConfig(TrainPipelineConfig):
     def num_updates(self) -> int:
         return self.total_env_steps // self.steps_per_update
 
+    @property
+    def compiles_losses(self) -> bool:
+        """Whether this run compiles its losses (``compile_losses``, resolved)."""
+        if self.compile_losses is not None:
+            return self.compile_losses
+        return self.num_updates >= COMPILE_MIN_UPDATES and cpp_compiler() is not None
+
     def validate(self) -> None:
         super().validate()
         if self.policy.type not in GAIL_POLICY_TYPES:
@@ -142,6 +164,11 @@ class GailTrainConfig(TrainPipelineConfig):
                 "use lerobot-train for other policies."
             )
         training_env(self.env)  # an env type the trainer cannot simulate stops here
+        if self.compile_losses and cpp_compiler() is None:
+            raise ValueError(
+                "compile_losses=true needs a C++ compiler for torch.compile, and none was found (set $CXX or "
+                "install g++); or train eager with compile_losses=false."
+            )
         if self.disc_loss not in DISC_LOSSES:
             raise ValueError(f"`disc_loss` must be one of {DISC_LOSSES}, got {self.disc_loss!r}.")
         positive = {

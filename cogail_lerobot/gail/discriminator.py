@@ -77,13 +77,15 @@ def discriminator_loss(
     policy_obs: Tensor,
     policy_actions: Tensor,
     penalty_weight: float,
-    generator: torch.Generator | None = None,
+    alpha: Tensor | None = None,
 ) -> tuple[Tensor, dict[str, Tensor]]:
     """The discriminator's loss (``disc.loss``: BCE with expert = 1 and policy = 0, or least squares to +1
     and -1) plus the gradient penalty; the terms are returned detached for logging.
 
     The penalty pulls ‖∇D‖ towards 1 on random interpolates of paired expert and policy samples, which
-    keeps the score (and so the reward) smooth where the two distributions meet.
+    keeps the score (and so the reward) smooth where the two distributions meet. ``alpha`` (B, 1) are the
+    interpolation weights, drawn from U(0, 1) when not given; the trainer draws them itself, which keeps
+    this function free of random draws and so compilable.
     """
     n = expert_obs.shape[0]
     # One pass over both sides: for networks this small the call overhead outweighs the arithmetic.
@@ -99,7 +101,8 @@ def discriminator_loss(
         ) + F.binary_cross_entropy_with_logits(policy_scores, torch.zeros_like(policy_scores))
     expert = torch.cat([expert_obs, expert_actions], dim=-1)
     policy = torch.cat([policy_obs, policy_actions], dim=-1)
-    alpha = torch.rand(n, 1, generator=generator).to(expert.device)
+    if alpha is None:
+        alpha = torch.rand(n, 1, device=expert.device)
     _, grad = disc.logits_and_input_gradient(alpha * expert + (1 - alpha) * policy)
     penalty = penalty_weight * (grad.norm(dim=1) - 1).pow(2).mean()
     accuracy = 0.5 * ((expert_scores > 0).float().mean() + (policy_scores < 0).float().mean())

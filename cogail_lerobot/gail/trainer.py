@@ -21,6 +21,7 @@ from __future__ import annotations
 import logging
 import time
 from collections import defaultdict
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -158,8 +159,12 @@ def update_discriminator(
     batch_size: int,
     penalty_weight: float,
     generator: torch.Generator,
+    loss_fn: Callable[..., tuple[Tensor, dict[str, Tensor]]] = discriminator_loss,
 ) -> dict[str, float]:
-    """``epochs`` passes of paired expert / rollout minibatches (as many pairs as the smaller side has)."""
+    """``epochs`` passes of paired expert / rollout minibatches (as many pairs as the smaller side has).
+
+    ``loss_fn`` is ``discriminator_loss`` or its compiled form (``LossFunctions``).
+    """
     obs, actions = rollout.flat("obs"), rollout.flat("actions")
     size = min(batch_size, len(obs), len(expert))
     pairs = min(len(obs), len(expert)) // size
@@ -172,8 +177,9 @@ def update_discriminator(
         expert_batches = zip(expert_batch.obs, expert_batch.actions, strict=True)
         batches = zip(policy_batches, expert_batches, strict=True)
         for (policy_obs, policy_actions), (expert_obs, expert_actions) in batches:
-            loss, info = discriminator_loss(
-                disc, expert_obs, expert_actions, policy_obs, policy_actions, penalty_weight, generator
+            alpha = torch.rand(size, 1, generator=generator).to(policy_obs.device)
+            loss, info = loss_fn(
+                disc, expert_obs, expert_actions, policy_obs, policy_actions, penalty_weight, alpha
             )
             _stop_if_not_finite(loss, info, "the discriminator update")
             optimizer.zero_grad()
@@ -223,8 +229,12 @@ def ppo_update(
     expert: ExpertData,
     cfg: GailTrainConfig,
     generator: torch.Generator,
+    loss_fn: Callable[..., tuple[Tensor, dict[str, Tensor]]] | None = None,
 ) -> dict[str, float]:
-    """PPO epochs over the rollout, each minibatch paired with an expert minibatch for L_a / classifier."""
+    """PPO epochs over the rollout, each minibatch paired with an expert minibatch for L_a / classifier.
+
+    ``loss_fn`` is ``ppo_minibatch_loss`` (the default) or its compiled form (``LossFunctions``).
+    """
     samples = {name: rollout.flat(name) for name in ("obs", "z", "actions", "log_probs", "values")}
     samples["returns"] = returns.reshape(-1)
     flat_adv = advantages.reshape(-1)
@@ -232,6 +242,7 @@ def ppo_update(
     total = len(flat_adv)
     size = total // cfg.num_minibatches
     params = list(policy.parameters())
+    loss_fn = loss_fn or ppo_minibatch_loss
     logs = defaultdict(list)
     for _ in range(cfg.ppo_epochs):
         # One gather per epoch; the minibatches are then contiguous slices of it.
@@ -240,19 +251,51 @@ def ppo_update(
         expert_batches = expert[_expert_batches(cfg.num_minibatches, len(expert), cfg.batch_size, generator)]
         for k in range(cfg.num_minibatches):
             mb = {name: value[k * size : (k + 1) * size] for name, value in shuffled.items()}
-            terms, mean = ppo_losses(policy, mb, cfg)
-            terms |= co_gail_losses(policy, mb, mean, expert_batches[k])
-            loss = sum(weight * value for weight, value in terms.values())
-            _stop_if_not_finite(loss, {name: value for name, (_, value) in terms.items()}, "the PPO update")
+            loss, terms = loss_fn(policy, mb, expert_batches[k], cfg)
+            _stop_if_not_finite(loss, terms, "the PPO update")
             optimizer.zero_grad()
             loss.backward()
             torch.nn.utils.clip_grad_norm_(params, cfg.optimizer.grad_clip_norm, foreach=True)
             optimizer.step()
-            for name, (_, value) in terms.items():
-                logs[name].append(value.detach())
+            for name, value in terms.items():
+                logs[name].append(value)
     info = {name: torch.stack(values).mean().item() for name, values in logs.items()}
     info["action_std"] = policy.model.log_std.exp().mean().item()
     return info
+
+
+def ppo_minibatch_loss(
+    policy: CogailPolicy, mb: dict[str, Tensor], expert: ExpertData, cfg: GailTrainConfig
+) -> tuple[Tensor, dict[str, Tensor]]:
+    """The weighted loss of one rollout minibatch and its paired expert minibatch, and every unweighted
+    term, detached (for the logs, and to name the term that went bad)."""
+    terms, mean = ppo_losses(policy, mb, cfg)
+    terms |= co_gail_losses(policy, mb, mean, expert)
+    loss = sum(weight * value for weight, value in terms.values())
+    return loss, {name: value.detach() for name, (_, value) in terms.items()}
+
+
+@dataclass
+class LossFunctions:
+    """The losses of an update's two inner loops, as written or compiled with ``torch.compile``.
+
+    Compiled, each minibatch step runs about 1.5x faster (fewer, fused kernels, a leaner backward), after
+    a one-off compilation of some 30 s: worth it for long runs only (``GailTrainConfig.compile_losses``).
+    """
+
+    ppo: Callable[..., tuple[Tensor, dict[str, Tensor]]] = ppo_minibatch_loss
+    discriminator: Callable[..., tuple[Tensor, dict[str, Tensor]]] = discriminator_loss
+
+    @classmethod
+    def build(cls, compiled: bool) -> LossFunctions:
+        if not compiled:
+            return cls()
+        logger.info("Compiling the PPO and discriminator losses with torch.compile (once, about 30 s)")
+        # Its C++ toolchain probe warns about a missing CUDA runtime, which a CPU build never uses.
+        logging.getLogger("torch.utils.cpp_extension").setLevel(logging.ERROR)
+        return cls(
+            torch.compile(ppo_minibatch_loss, dynamic=False), torch.compile(discriminator_loss, dynamic=False)
+        )
 
 
 def ppo_losses(
@@ -388,11 +431,12 @@ def _gail_updates(cfg, state: TrainState, expert, demos, processors, seconds, re
     """Updates until ``cfg.steps``, with logging, periodic replay evaluation and checkpoints."""
     wandb = _wandb_logger(cfg)
     metrics_log = MetricsLog(cfg.output_dir, resume_from_update=state.update)
+    losses = LossFunctions.build(cfg.compiles_losses)
     progress = tqdm(total=cfg.steps, initial=state.update, desc="GAIL updates", unit="update")
     while state.update < cfg.steps:
         clock = time.perf_counter()
         try:
-            metrics = _one_update(cfg, state, expert, seconds)
+            metrics = _one_update(cfg, state, expert, losses, seconds)
         except TrainingDiverged as error:
             last = Path(cfg.output_dir) / CHECKPOINTS_DIR / LAST_CHECKPOINT_LINK
             kept = (
@@ -429,17 +473,25 @@ def _gail_updates(cfg, state: TrainState, expert, demos, processors, seconds, re
 
 
 def _one_update(
-    cfg: GailTrainConfig, state: TrainState, expert: ExpertData, seconds: dict[str, float]
+    cfg: GailTrainConfig,
+    state: TrainState,
+    expert: ExpertData,
+    losses: LossFunctions,
+    seconds: dict[str, float],
 ) -> dict[str, float]:
-    """Rollout, discriminator, reward, advantages and PPO for update number ``state.update``."""
+    """Rollout, discriminator, reward, advantages and PPO for update number ``state.update``.
+
+    Each phase's seconds are added to ``seconds`` and reported in the metrics as ``<phase>_s``.
+    """
     policy, optimizers, generator = state.policy, state.optimizers, state.generator
+    took: dict[str, float] = {}
     if cfg.linear_lr_decay:
         for group in optimizers["policy"].param_groups:
             group["lr"] = cfg.optimizer.lr * (1 - state.update / cfg.steps)
 
     clock = time.perf_counter()
     rollout = collect_rollout(policy, state.streams, cfg.steps_per_env, generator)
-    seconds["rollout"] += time.perf_counter() - clock
+    took["rollout"] = time.perf_counter() - clock
 
     clock = time.perf_counter()
     warmup = state.update < cfg.disc_warmup_updates
@@ -453,14 +505,19 @@ def _one_update(
         cfg.batch_size,
         cfg.grad_penalty,
         generator,
+        losses.discriminator,
     )
     rollout.rewards = discriminator_reward(state.disc, rollout, state.scaler)
-    seconds["discriminator"] += time.perf_counter() - clock
+    took["discriminator"] = time.perf_counter() - clock
 
     clock = time.perf_counter()
     advantages, returns = compute_advantages(rollout, cfg.gamma, cfg.gae_lambda)
-    ppo_info = ppo_update(policy, optimizers["policy"], rollout, advantages, returns, expert, cfg, generator)
-    seconds["ppo"] += time.perf_counter() - clock
+    ppo_info = ppo_update(
+        policy, optimizers["policy"], rollout, advantages, returns, expert, cfg, generator, losses.ppo
+    )
+    took["ppo"] = time.perf_counter() - clock
+    for phase, spent in took.items():
+        seconds[phase] += spent
 
     ended = rollout.done.sum().item()
     return {
@@ -470,6 +527,7 @@ def _one_update(
         "reward": rollout.rewards.mean().item(),
         **disc_info,
         **ppo_info,
+        **{f"{phase}_s": spent for phase, spent in took.items()},
     }
 
 

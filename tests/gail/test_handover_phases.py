@@ -100,7 +100,7 @@ def test_least_squares_loss_pulls_expert_scores_to_one_and_policy_scores_to_minu
     torch.manual_seed(0)
     disc = Discriminator(obs_dim=6, action_dim=2, hidden=8, loss="ls")
     e_obs, e_act, p_obs, p_act = torch.randn(5, 6), torch.randn(5, 2), torch.randn(5, 6), torch.randn(5, 2)
-    loss, info = discriminator_loss(disc, e_obs, e_act, p_obs, p_act, 10.0, torch.Generator().manual_seed(4))
+    loss, info = discriminator_loss(disc, e_obs, e_act, p_obs, p_act, 10.0, torch.rand(5, 1))
     expected = F.mse_loss(disc(e_obs, e_act), torch.ones(5)) + F.mse_loss(disc(p_obs, p_act), -torch.ones(5))
     torch.testing.assert_close(info["disc_loss"], expected.detach())
     torch.testing.assert_close(loss, expected + info["grad_penalty"])

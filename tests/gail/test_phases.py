@@ -121,8 +121,8 @@ def test_discriminator_loss_is_bce_plus_gradient_penalty_on_interpolates():
     torch.manual_seed(0)
     disc = Discriminator(obs_dim=6, action_dim=2, hidden=8)
     e_obs, e_act, p_obs, p_act = torch.randn(5, 6), torch.randn(5, 2), torch.randn(5, 6), torch.randn(5, 2)
-    loss, info = discriminator_loss(disc, e_obs, e_act, p_obs, p_act, 10.0, torch.Generator().manual_seed(4))
     alpha = torch.rand(5, 1, generator=torch.Generator().manual_seed(4))
+    loss, info = discriminator_loss(disc, e_obs, e_act, p_obs, p_act, 10.0, alpha)
     mixed = (
         alpha * torch.cat([e_obs, e_act], 1) + (1 - alpha) * torch.cat([p_obs, p_act], 1)
     ).requires_grad_()
