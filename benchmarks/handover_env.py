@@ -4,6 +4,10 @@
   actions, timed in alternating blocks so that load from other processes hits both alike. ``overhead``
   is the fraction by which ours is slower (0.1 = 10% slower; negative = faster).
 - rollouts: env-steps/s of ``HandoverVectorSim`` with 1 and 2 worker processes, alternating blocks too.
+- parallel ceiling: what the machine itself gives two processes: raw ``TwoArmHandover`` stepped in one
+  process alone, then in two independent processes at once (no vector env, no pipes). Cores that share
+  a physical core or its memory bandwidth give less than 2x; ``rollout_efficiency`` is the vector env's
+  speed-up as a fraction of this ceiling.
 - demonstrations: episodes per minute of ``build_dataset`` on a small recipe (process pool, one worker
   per core), everything included: workers starting, the scripted episodes, writing the dataset.
 
@@ -14,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
 import os
 import tempfile
 import time
@@ -32,9 +37,9 @@ BLOCK = 25
 """Steps per timed block; the two envs alternate blocks."""
 
 
-def env_rates(seconds: float, rng: np.random.Generator) -> tuple[float, float]:
-    """(ours, raw) steps/s on one core."""
-    raw = robosuite.make(
+def make_raw_env():
+    """robosuite's TwoArmHandover with our controller, state only, as our env configures it."""
+    return robosuite.make(
         "TwoArmHandover",
         robots=["Panda", "Panda"],
         env_configuration="opposed",
@@ -45,6 +50,11 @@ def env_rates(seconds: float, rng: np.random.Generator) -> tuple[float, float]:
         hard_reset=False,
         ignore_done=True,
     )
+
+
+def env_rates(seconds: float, rng: np.random.Generator) -> tuple[float, float]:
+    """(ours, raw) steps/s on one core."""
+    raw = make_raw_env()
     ours = HandoverEnv(hard_reset=False)
     raw.reset()
     ours.reset(seed=0)
@@ -89,6 +99,39 @@ def rollout_rates(seconds: float, rng: np.random.Generator) -> dict[str, float]:
             sim.close()
 
 
+def _raw_worker(seconds: float, seed: int, start, results) -> None:
+    """Step raw TwoArmHandover with random actions for ``seconds`` once every worker is ready."""
+    env = make_raw_env()
+    env.reset()
+    actions = np.random.default_rng(seed).uniform(-1, 1, (BLOCK, ACTION_DIM))
+    env.step(actions[0])
+    start.wait()
+    steps, begin = 0, time.perf_counter()
+    while time.perf_counter() - begin < seconds:
+        for action in actions:
+            env.step(action)
+        steps += BLOCK
+    results.put(steps / (time.perf_counter() - begin))
+
+
+def parallel_ceiling(seconds: float, rounds: int = 3) -> float:
+    """Total raw steps/s of two independent processes at once over that of one process alone, from
+    ``rounds`` alternating rounds of each (so that a change of load hits both alike)."""
+    context = multiprocessing.get_context("spawn")
+    rates = {1: 0.0, 2: 0.0}
+    for _ in range(rounds):
+        for n in rates:
+            start, results = context.Barrier(n), context.Queue()
+            args = [(seconds / rounds, 0, start, results)] * n  # the same work in each
+            workers = [context.Process(target=_raw_worker, args=a) for a in args]
+            for worker in workers:
+                worker.start()
+            rates[n] += sum(results.get() for _ in workers)
+            for worker in workers:
+                worker.join()
+    return rates[2] / rates[1]
+
+
 def demonstrations_per_minute(recipe_name: str) -> tuple[float, int]:
     recipe = load_recipe(recipe_name)
     with tempfile.TemporaryDirectory() as tmp:
@@ -118,6 +161,11 @@ def main() -> None:
         f"rollout steps/s 1 worker {rollouts['workers_1']:8.1f}   2 workers {rollouts['workers_2']:8.1f}   "
         f"speedup {speedup:.2f}x"
     )
+    ceiling = parallel_ceiling(args.seconds)
+    print(
+        f"parallel ceiling 2 raw processes give {ceiling:.2f}x one; the vector env reaches "
+        f"{speedup / ceiling:.0%} of it"
+    )
     per_minute, episodes = demonstrations_per_minute(args.recipe)
     print(f"demonstrations  {per_minute:.1f} episodes/min ({episodes} episodes of recipe {args.recipe!r})")
     result = {
@@ -125,6 +173,8 @@ def main() -> None:
         "overhead": round(overhead, 3),
         "rollout_steps_per_s": {k: round(v, 1) for k, v in rollouts.items()},
         "rollout_speedup_2_workers": round(speedup, 2),
+        "parallel_ceiling_2_processes": round(ceiling, 2),
+        "rollout_efficiency": round(speedup / ceiling, 3),
         "demonstrations_per_min": round(per_minute, 1),
         "cpu_count": os.cpu_count(),
         "load_average_1min": round(os.getloadavg()[0], 2),
