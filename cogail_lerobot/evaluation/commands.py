@@ -5,6 +5,10 @@ demonstration of the dataset against the checkpoint's robot (Co-GAIL's replay pr
 ``cogail_lerobot.evaluation.replay``) and writes ``OUT/replay_eval.json`` with the success rate (also per
 role) and each episode's outcome and length. The env (2D-Fetch-Quest or the robosuite handover) is the
 dataset's, read from its ``robot_type``; ``--env.type`` names it for datasets from elsewhere.
+
+``cogail eval replay --robot=scripted --dataset.root=DIR`` seats the scripted demonstrator's robot instead
+of a checkpoint (Fetch-Quest; noise seeds the dataset never used): the protocol's reference for a robot
+that plays the demonstrations' behaviour but not each demo's exact timing.
 """
 
 from __future__ import annotations
@@ -32,9 +36,21 @@ def _parser() -> argparse.ArgumentParser:
     replay.add_argument(
         "--policy.path",
         dest="policy_path",
-        required=True,
         type=Path,
         help="checkpoint dir (a pretrained_model folder, e.g. OUT/checkpoints/last/pretrained_model)",
+    )
+    replay.add_argument(
+        "--robot",
+        choices=("policy", "scripted"),
+        default="policy",
+        help="who plays the robot: the checkpoint (default) or the scripted demonstrator (Fetch-Quest)",
+    )
+    replay.add_argument(
+        "--robot.seed_base",
+        dest="robot_seed_base",
+        type=int,
+        default=None,
+        help="first noise seed of the scripted robot (default: the evaluation partners' block)",
     )
     replay.add_argument(
         "--dataset.root",
@@ -92,43 +108,56 @@ def run_replay(args: argparse.Namespace) -> tuple[dict, Path]:
     import cogail_lerobot  # noqa: F401  (registers the policy types)
     from cogail_lerobot.data.recipes import default_root
     from cogail_lerobot.data.writer import load_metadata, load_split
-    from cogail_lerobot.evaluation.replay import load_replay_demos, replay_evaluate
+    from cogail_lerobot.evaluation.partners import PARTNER_SEED_BASE, check_unused_seeds, partner_seeds
+    from cogail_lerobot.evaluation.replay import load_replay_demos, replay_evaluate, scripted_replay_evaluate
     from cogail_lerobot.gail.simulators import TRAINING_ENVS
 
-    if not (args.policy_path / "config.json").is_file():
-        raise FileNotFoundError(
-            f"{args.policy_path} is not a policy checkpoint (no config.json); pass a pretrained_model "
-            "folder, e.g. OUTPUT_DIR/checkpoints/last/pretrained_model."
-        )
+    if args.robot == "policy":
+        if args.policy_path is None:
+            raise ValueError("Name the checkpoint to replay: --policy.path=CKPT (or --robot=scripted).")
+        if not (args.policy_path / "config.json").is_file():
+            raise FileNotFoundError(
+                f"{args.policy_path} is not a policy checkpoint (no config.json); pass a pretrained_model "
+                "folder, e.g. OUTPUT_DIR/checkpoints/last/pretrained_model."
+            )
     if args.dataset_root is None and args.dataset_repo_id is None:
         raise ValueError("Name the dataset: --dataset.root=DIR or --dataset.repo_id=REPO_ID.")
     root = args.dataset_root or default_root(args.dataset_repo_id)
-    repo_id = args.dataset_repo_id or load_metadata(root)["repo_id"]
+    metadata = load_metadata(root)
+    repo_id = args.dataset_repo_id or metadata["repo_id"]
     split = load_split(root)
     if args.split not in split:
         raise ValueError(f"Dataset at {root} has no split {args.split!r}; it has {sorted(split)}.")
     dataset = LeRobotDataset(repo_id, root=root, video_backend="pyav")
-
-    config = PreTrainedConfig.from_pretrained(args.policy_path)
-    config.device = args.device
-    policy = get_policy_class(config.type).from_pretrained(args.policy_path, config=config)
     episodes = split[args.split]
     env = TRAINING_ENVS[args.env_type] if args.env_type else None
     demos = load_replay_demos(dataset, episodes, env)
-    if (config.state_dim, config.action_dim) != (demos.env.state_dim, demos.env.action_dim):
-        raise ValueError(
-            f"{args.policy_path} acts on {config.state_dim}-D states and {config.action_dim}-D actions, but "
-            f"the dataset's env, {demos.env.name}, has {demos.env.state_dim} and {demos.env.action_dim}; "
-            "evaluate it on a dataset of the env it was trained in."
-        )
-    result = replay_evaluate(policy, demos, hold_steps=args.hold_steps)
+
+    if args.robot == "scripted":
+        base = PARTNER_SEED_BASE if args.robot_seed_base is None else args.robot_seed_base
+        seeds = partner_seeds(0, len(demos), base)
+        check_unused_seeds(metadata, seeds)
+        result = scripted_replay_evaluate(demos, seeds, hold_steps=args.hold_steps)
+        who = {"policy": "scripted demonstrator", "policy_type": None, "robot_seeds": seeds.tolist()}
+    else:
+        config = PreTrainedConfig.from_pretrained(args.policy_path)
+        config.device = args.device
+        policy = get_policy_class(config.type).from_pretrained(args.policy_path, config=config)
+        if (config.state_dim, config.action_dim) != (demos.env.state_dim, demos.env.action_dim):
+            raise ValueError(
+                f"{args.policy_path} acts on {config.state_dim}-D states and {config.action_dim}-D actions, "
+                f"but the dataset's env, {demos.env.name}, has {demos.env.state_dim} and "
+                f"{demos.env.action_dim}; evaluate it on a dataset of the env it was trained in."
+            )
+        result = replay_evaluate(policy, demos, hold_steps=args.hold_steps)
+        who = {"policy": str(args.policy_path), "policy_type": config.type}
 
     report = {
-        "policy": str(args.policy_path),
-        "policy_type": config.type,
+        **who,
         "dataset": str(root),
         "split": args.split,
         "env": demos.env.name,
+        "hold_steps": args.hold_steps,
         **result.to_dict(episodes),
     }
     output_dir = args.output_dir or Path("outputs/eval") / f"{dt.datetime.now():%Y-%m-%d/%H-%M-%S}_replay"

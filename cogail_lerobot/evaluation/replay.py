@@ -11,6 +11,13 @@ is set up again from its role and its seed (the dataset's ``source_id``, which d
 and the arms' starting joints), so replaying both of a demo's halves reproduces it. Fetch-Quest replays
 all episodes in one batched simulator; the handover in batches of one worker process per core.
 
+``scripted_replay_evaluate`` puts the scripted demonstrator's own robot (``ScriptedRobot``, each demo's
+strategy, noise seeds the dataset never used) in the robot's seat: the protocol's ceiling for a robot
+that plays the demonstrations' behaviour but not one demo's exact timing. A replayed human that was
+waiting for the demo's robot moves on at the demo's time whatever the robot does, and a move into a
+door still shut is lost for good, so this reference wins well short of every episode; a policy's replay
+success is best read against it.
+
 ``hold_steps`` relaxes the end: once the demo's actions run out the human stands still for up to that
 many more steps (within the cap) and the robot may still finish. The original's recordings carry idle
 frames (repeated lines) that its replay plays back, giving the robot such slack; demonstrations that
@@ -19,7 +26,7 @@ end on their success frame have none, so the relaxed reading is reported beside 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,7 +36,7 @@ from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION
 
 from cogail_lerobot.data.writer import load_metadata
-from cogail_lerobot.envs.fetch_quest.simulator import StateHistory
+from cogail_lerobot.envs.fetch_quest.simulator import StateHistory, StepResult
 from cogail_lerobot.gail.simulators import (
     Simulator,
     TrainingEnv,
@@ -51,6 +58,8 @@ class ReplayDemos:
     """(E,) seed each demo's scene was drawn from (its ``source_id``); the handover's reset reads it."""
     roles: np.ndarray
     """(E,) role label of each demo (the handover: who gives)."""
+    strategies: np.ndarray
+    """(E,) strategy label of each demo."""
 
     def __len__(self) -> int:
         return len(self.actions)
@@ -122,6 +131,7 @@ def load_replay_demos(
         actions=load_demo_actions(dataset, episodes),
         seeds=np.array([records[e]["source_id"] for e in episodes], dtype=np.int64),
         roles=np.array([records[e]["role"] for e in episodes], dtype=np.int64),
+        strategies=np.array([records[e]["strategy"] for e in episodes], dtype=np.int64),
     )
 
 
@@ -140,6 +150,89 @@ def replay_evaluate(
         env_config: the env's settings (step cap, ...); None uses the env's defaults.
         workers: handover worker processes (default: one per core).
     """
+    was_training = policy.training
+    policy.eval()
+    try:
+        return _replay(
+            demos,
+            lambda sim, states, rows: _PolicyRobot(policy, states),
+            policy.config.human_action_dim,
+            hold_steps,
+            env_config,
+            workers,
+        )
+    finally:
+        policy.train(was_training)
+
+
+def scripted_replay_evaluate(
+    demos: ReplayDemos, seeds: np.ndarray, hold_steps: int = 0, env_config: EnvConfig | None = None
+) -> ReplayResult:
+    """Replay every demo's human actions against the scripted demonstrator's robot (Fetch-Quest).
+
+    Demo i's robot plays the demo's strategy with noise seed ``seeds[i]``; with the demo's own seed it
+    replays the demo exactly, with one the dataset never used it is the reference described above.
+    """
+    from cogail_lerobot.experts.fetch_quest import ScriptedRobot
+    from cogail_lerobot.gail.simulators import FETCH_QUEST
+
+    if demos.env is not FETCH_QUEST:
+        raise ValueError(
+            f"The scripted replay reference is Fetch-Quest's; these demos are {demos.env.name}'s."
+        )
+    seeds = np.asarray(seeds, dtype=np.int64)
+    if seeds.shape != (len(demos),):
+        raise ValueError(f"Need one noise seed per demo ({len(demos)}), got shape {seeds.shape}.")
+
+    def robot(sim, states, rows):
+        return _ScriptedRobotSeat(ScriptedRobot(demos.strategies[rows], seeds[rows]), sim)
+
+    return _replay(demos, robot, FETCH_QUEST.action_dim // 2, hold_steps, env_config, None)
+
+
+class _PolicyRobot:
+    """The robot half of a Co-GAIL policy: ψ re-infers z from the history and the human's current action,
+    the actor's mean acts."""
+
+    def __init__(self, policy: CogailPolicy, states: np.ndarray):
+        config, self.model = policy.config, policy.model
+        self.device, self.human_dim = self.model.log_std.device, config.human_action_dim
+        self.history = StateHistory(len(states), config.history, config.state_dim)
+        self.history.reset(states)
+
+    def act(self, human: np.ndarray) -> np.ndarray:
+        obs = torch.from_numpy(self.history.buffer).to(self.device)
+        human_t = torch.from_numpy(human).to(self.device)
+        z = self.model.psi(obs, human_t) if self.model.psi is not None else obs.new_zeros(len(obs), 0)
+        return self.model.actor(obs, z)[:, self.human_dim :].cpu().numpy()
+
+    def observe(self, step: StepResult) -> None:
+        self.history.push(step.states, new_episode=step.done)
+
+
+class _ScriptedRobotSeat:
+    """``ScriptedRobot`` in the replay's robot seat: it reads the game state, not the history."""
+
+    def __init__(self, robot, sim: Simulator):
+        self.robot, self.sim = robot, sim
+
+    def act(self, human: np.ndarray) -> np.ndarray:
+        return self.robot.act(self.sim)
+
+    def observe(self, step: StepResult) -> None:
+        if step.done.any():  # the simulator restarted these episodes; the script starts over too
+            self.robot.reset(mask=step.done)
+
+
+def _replay(
+    demos: ReplayDemos,
+    make_robot: Callable[[Simulator, np.ndarray, np.ndarray], _PolicyRobot | _ScriptedRobotSeat],
+    human_dim: int,
+    hold_steps: int,
+    env_config: EnvConfig | None,
+    workers: int | None,
+) -> ReplayResult:
+    """Replay the demos in batches; ``make_robot(sim, first_states, demo_rows)`` seats each batch's robot."""
     if hold_steps < 0:
         raise ValueError(f"hold_steps must be >= 0, got {hold_steps}.")
     n = len(demos)
@@ -149,23 +242,18 @@ def replay_evaluate(
     if n == 0:
         return result
     batch = replay_batch_size(demos.env, n, workers)
-    human_dim = policy.config.human_action_dim
-    was_training = policy.training
-    policy.eval()
-    try:
-        with open_simulator(demos.env, env_config, batch, None, replay=True) as sim:
-            for start in range(0, n, batch):
-                rows = np.arange(start, min(start + batch, n))
-                # A short last batch fills its spare episodes with its first demo and never looks at them.
-                padded = np.concatenate([rows, np.full(batch - len(rows), rows[0])])
-                states = demos.env.start_scenes(sim, demos.seeds[padded], demos.roles[padded])
-                human = _human_actions(demos, padded, human_dim, hold_steps, sim.max_steps)
-                play_lengths = np.minimum(demo_lengths[padded] + hold_steps, sim.max_steps)
-                play_lengths[len(rows) :] = 0
-                won, played = _replay_batch(policy, sim, states, human, play_lengths)
-                success[rows], lengths[rows] = won[: len(rows)], played[: len(rows)]
-    finally:
-        policy.train(was_training)
+    with open_simulator(demos.env, env_config, batch, None, replay=True) as sim:
+        for start in range(0, n, batch):
+            rows = np.arange(start, min(start + batch, n))
+            # A short last batch fills its spare episodes with its first demo and never looks at them.
+            padded = np.concatenate([rows, np.full(batch - len(rows), rows[0])])
+            states = demos.env.start_scenes(sim, demos.seeds[padded], demos.roles[padded])
+            human = _human_actions(demos, padded, human_dim, hold_steps, sim.max_steps)
+            play_lengths = np.minimum(demo_lengths[padded] + hold_steps, sim.max_steps)
+            play_lengths[len(rows) :] = 0
+            robot = make_robot(sim, states, padded)
+            won, played = _replay_batch(robot, sim, human, play_lengths)
+            success[rows], lengths[rows] = won[: len(rows)], played[: len(rows)]
     return result
 
 
@@ -184,27 +272,20 @@ def _human_actions(
 
 
 def _replay_batch(
-    policy: CogailPolicy, sim: Simulator, states: np.ndarray, human: np.ndarray, play_lengths: np.ndarray
+    robot: _PolicyRobot | _ScriptedRobotSeat, sim: Simulator, human: np.ndarray, play_lengths: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Play one batch from its first ``states``: (N,) won and steps played per episode; an episode with
-    ``play_lengths`` 0 is not played."""
-    config, model = policy.config, policy.model
-    a_h, device, n = config.human_action_dim, model.log_std.device, len(states)
-    history = StateHistory(n, config.history, config.state_dim)
-    history.reset(states)
+    """Play one batch: (N,) won and steps played per episode; an episode with ``play_lengths`` 0 is not
+    played."""
+    n = len(play_lengths)
     active = play_lengths > 0
     success, lengths = np.zeros(n, dtype=bool), np.zeros(n, dtype=np.int64)
     for t in range(int(play_lengths.max())):
-        obs = torch.from_numpy(history.buffer).to(device)
-        human_t = torch.from_numpy(human[t]).to(device)
-        z = model.psi(obs, human_t) if model.psi is not None else obs.new_zeros(n, 0)
-        robot = model.actor(obs, z)[:, a_h:]
-        step = sim.step(torch.cat([human_t, robot], dim=1).cpu().numpy())
+        step = sim.step(np.concatenate([human[t], robot.act(human[t])], axis=1))
         lengths += active
         success |= step.success & active
         # Finished episodes reset inside the simulator and play on unobserved; only `active` counts.
         active &= ~step.done & (t + 1 < play_lengths)
         if not active.any():
             break
-        history.push(step.states, new_episode=step.done)
+        robot.observe(step)
     return success, lengths

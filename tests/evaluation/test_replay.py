@@ -14,9 +14,9 @@ from torch import nn
 from cogail_lerobot.data.recipes import build_dataset, load_recipe
 from cogail_lerobot.data.writer import load_split
 from cogail_lerobot.evaluation import commands
-from cogail_lerobot.evaluation.replay import load_replay_demos, replay_evaluate
+from cogail_lerobot.evaluation.replay import load_replay_demos, replay_evaluate, scripted_replay_evaluate
 from cogail_lerobot.gail import commands as train_commands
-from cogail_lerobot.gail.simulators import FETCH_QUEST
+from cogail_lerobot.gail.simulators import FETCH_QUEST, HANDOVER
 
 
 @pytest.fixture
@@ -58,7 +58,13 @@ def _robot_plan(demos: list[np.ndarray], horizon: int) -> np.ndarray:
 
 def _with_actions(demos, actions: list[np.ndarray]):
     keep = np.arange(len(actions))
-    return dataclasses.replace(demos, actions=actions, seeds=demos.seeds[keep], roles=demos.roles[keep])
+    return dataclasses.replace(
+        demos,
+        actions=actions,
+        seeds=demos.seeds[keep],
+        roles=demos.roles[keep],
+        strategies=demos.strategies[keep],
+    )
 
 
 def test_demos_load_with_their_env_roles_and_seeds_from_the_dataset(scripted):
@@ -67,6 +73,21 @@ def test_demos_load_with_their_env_roles_and_seeds_from_the_dataset(scripted):
     meta = json.loads((scripted[0].root / "meta" / "cogail.json").read_text())["episodes"]
     assert demos.roles.tolist() == [meta[e]["role"] for e in episodes]
     assert demos.seeds.tolist() == [meta[e]["source_id"] for e in episodes]
+    assert demos.strategies.tolist() == [meta[e]["strategy"] for e in episodes]
+
+
+def test_scripted_robot_with_each_demos_own_seed_replays_the_demos_exactly(scripted):
+    _, _, demos = scripted
+    result = scripted_replay_evaluate(demos, demos.seeds)
+    assert result.success.all()
+    np.testing.assert_array_equal(result.lengths, [len(d) for d in demos.actions])
+    # Other noise seeds change the robot's timing, and the open-loop human cannot wait for it.
+    other = scripted_replay_evaluate(demos, demos.seeds + 10**9, hold_steps=300)
+    assert not np.array_equal(other.lengths, result.lengths)
+    with pytest.raises(ValueError, match="one noise seed per demo"):
+        scripted_replay_evaluate(demos, demos.seeds[:1])
+    with pytest.raises(ValueError, match="Fetch-Quest's"):
+        scripted_replay_evaluate(dataclasses.replace(demos, env=HANDOVER), demos.seeds)
 
 
 def test_robot_that_repeats_the_demo_succeeds_on_every_demo_at_its_last_step(scripted):
@@ -147,3 +168,23 @@ def test_replay_command_rejects_a_folder_that_is_not_a_checkpoint(tmp_path, caps
     root = make_tiny_dataset(num_train=1, num_heldout=1)
     assert commands.main(["replay", f"--policy.path={tmp_path}", f"--dataset.root={root}"]) == 2
     assert "not a policy checkpoint" in capsys.readouterr().err
+    assert commands.main(["replay", f"--dataset.root={root}"]) == 2
+    assert "--policy.path=CKPT (or --robot=scripted)" in capsys.readouterr().err
+
+
+def test_replay_command_seats_the_scripted_robot_with_unused_noise_seeds(scripted, tmp_path, capsys):
+    dataset, episodes, _ = scripted
+    argv = [
+        "replay",
+        "--robot=scripted",
+        f"--dataset.root={dataset.root}",
+        "--output_dir",
+        str(tmp_path / "ev"),
+    ]
+    assert commands.main(argv) == 0
+    report = json.loads((tmp_path / "ev" / "replay_eval.json").read_text())
+    assert report["policy"] == "scripted demonstrator" and report["num_episodes"] == len(episodes)
+    assert min(report["robot_seeds"]) >= 10**9  # the evaluation partners' block, never a dataset's
+    # A seed block that overlaps the dataset's would replay training-time behaviour: refused.
+    assert commands.main([*argv[:3], "--robot.seed_base=0"]) == 2
+    assert "fall among the seeds" in capsys.readouterr().err

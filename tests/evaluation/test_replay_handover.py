@@ -78,7 +78,9 @@ def test_a_human_holding_still_after_its_demo_keeps_its_gripper_command():
     actions = np.zeros((4, ACTION_DIM), np.float32)
     actions[:, :ARM_ACTION_DIM] = 0.5
     actions[-1, GRIPPER] = 1.0  # the hand closed last
-    demos = ReplayDemos(HANDOVER, [actions], seeds=np.array([0]), roles=np.array([0]))
+    demos = ReplayDemos(
+        HANDOVER, [actions], seeds=np.array([0]), roles=np.array([0]), strategies=np.array([0])
+    )
     human = _human_actions(demos, np.array([0]), ARM_ACTION_DIM, hold_steps=3, max_steps=300)
     assert human.shape == (7, 1, ARM_ACTION_DIM)
     np.testing.assert_array_equal(human[:4, 0], actions[:, :ARM_ACTION_DIM])
