@@ -9,6 +9,7 @@ caption: >
   updates (`replay_success` in each run's metrics.jsonl); lines are the mean over seeds, bands the
   95% t-interval.
 metric: replay_success
+reference: scripted_replay
 env: fetch_quest
 variants:
   - {label: Co-GAIL, policy: cogail}

@@ -8,6 +8,7 @@ caption: >
   Same axes as Fig. 7; one line per lambda_3 (`policy.lambda_classifier`), 0 being Co-GAIL's
   objective on alpha-1's network. Lines are the mean over seeds, bands the 95% t-interval.
 metric: replay_success
+reference: scripted_replay
 env: fetch_quest
 variants:
   - {label: "lambda_3 = 0.3", policy: cogail_alpha1, train: {policy.lambda_classifier: 0.3}}

@@ -46,8 +46,7 @@ def _parser() -> argparse.ArgumentParser:
         help="who plays the robot: the checkpoint (default) or the scripted demonstrator (Fetch-Quest)",
     )
     replay.add_argument(
-        "--robot.seed_base",
-        dest="robot_seed_base",
+        "--partner_seed_base",
         type=int,
         default=None,
         help="first noise seed of the scripted robot (default: the evaluation partners' block)",
@@ -108,8 +107,7 @@ def run_replay(args: argparse.Namespace) -> tuple[dict, Path]:
     import cogail_lerobot  # noqa: F401  (registers the policy types)
     from cogail_lerobot.data.recipes import default_root
     from cogail_lerobot.data.writer import load_metadata, load_split
-    from cogail_lerobot.evaluation.partners import PARTNER_SEED_BASE, check_unused_seeds, partner_seeds
-    from cogail_lerobot.evaluation.replay import load_replay_demos, replay_evaluate, scripted_replay_evaluate
+    from cogail_lerobot.evaluation.replay import load_replay_demos, replay_evaluate, scripted_reference
     from cogail_lerobot.gail.simulators import TRAINING_ENVS
 
     if args.robot == "policy":
@@ -134,10 +132,7 @@ def run_replay(args: argparse.Namespace) -> tuple[dict, Path]:
     demos = load_replay_demos(dataset, episodes, env)
 
     if args.robot == "scripted":
-        base = PARTNER_SEED_BASE if args.robot_seed_base is None else args.robot_seed_base
-        seeds = partner_seeds(0, len(demos), base)
-        check_unused_seeds(metadata, seeds)
-        result = scripted_replay_evaluate(demos, seeds, hold_steps=args.hold_steps)
+        result, seeds = scripted_reference(demos, metadata, args.partner_seed_base, args.hold_steps)
         who = {"policy": "scripted demonstrator", "policy_type": None, "robot_seeds": seeds.tolist()}
     else:
         config = PreTrainedConfig.from_pretrained(args.policy_path)

@@ -26,7 +26,7 @@ end on their success frame have none, so the relaxed reading is reported beside 
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -188,6 +188,18 @@ def scripted_replay_evaluate(
         return _ScriptedRobotSeat(ScriptedRobot(demos.strategies[rows], seeds[rows]), sim)
 
     return _replay(demos, robot, FETCH_QUEST.action_dim // 2, hold_steps, env_config, None)
+
+
+def scripted_reference(
+    demos: ReplayDemos, metadata: Mapping, seed_base: int | None = None, hold_steps: int = 0
+) -> tuple[ReplayResult, np.ndarray]:
+    """``scripted_replay_evaluate`` with the evaluation partners' noise seeds (from ``seed_base``), checked
+    unused by the dataset whose ``meta/cogail.json`` is ``metadata``; returns the result and the seeds."""
+    from cogail_lerobot.evaluation.partners import PARTNER_SEED_BASE, check_unused_seeds, partner_seeds
+
+    seeds = partner_seeds(0, len(demos), PARTNER_SEED_BASE if seed_base is None else seed_base)
+    check_unused_seeds(metadata, seeds)
+    return scripted_replay_evaluate(demos, seeds, hold_steps), seeds
 
 
 class _PolicyRobot:

@@ -67,11 +67,17 @@ def curves(experiment: Experiment, runs: Sequence[Run], dataset_root: Path) -> F
             "best": seed_summary(table.max(axis=1)),
         }
 
+    by_variant = dict(numbers)
+    reference = _scripted_replay(dataset_root) if experiment.reference == "scripted_replay" else None
+
     def draw(path: Path) -> None:
         plt = harness.pyplot()
         fig, ax = plt.subplots(figsize=(7.5, 4.5))
-        for i, (label, series) in enumerate(numbers.items()):
+        for i, (label, series) in enumerate(by_variant.items()):
             _draw_band(ax, series["updates"], series, f"C{i % 10}", label, "o-")
+        if reference is not None:
+            rate = reference["success_rate"]
+            ax.axhline(rate, color="0.35", ls="--", lw=1.2, label=f"{reference['label']} ({rate:.0%})")
         seeds = len({r.seed for r in runs})
         ax.set(xlabel="updates (the paper's epochs)", ylabel=metric.replace("_", " "), ylim=(-0.02, 1.02))
         ax.set_title(f"{experiment.title}\nmean and 95% CI over {seeds} seeds", fontsize=10)
@@ -88,7 +94,33 @@ def curves(experiment: Experiment, runs: Sequence[Run], dataset_root: Path) -> F
             f"| {label} | {harness.percent(final['mean'])} | {harness.interval(final['ci95'])} | "
             f"{harness.percent(best['mean'])} | {harness.interval(best['ci95'])} |"
         )
+    if reference is not None:
+        numbers["reference"] = reference
+        lines += [
+            "",
+            f"Reference (dashed): the {reference['label']}, with noise seeds the dataset never used, "
+            f"replayed on the same {reference['num_episodes']} held-out demos, wins "
+            f"{harness.percent(reference['success_rate'])}. The replayed human keeps each demo's timing "
+            "whatever the robot does, so even the demonstrator's own behaviour, off that timing, loses "
+            "many episodes; read the curves against this line.",
+        ]
     return Figure({FIGURE_FILE: draw}, numbers, lines)
+
+
+def _scripted_replay(dataset_root: Path) -> dict:
+    """The scripted demonstrator's robot replayed on the dataset's held-out demos (strict ends)."""
+    from cogail_lerobot.data.writer import load_metadata, load_split, open_dataset
+    from cogail_lerobot.evaluation.replay import load_replay_demos, scripted_reference
+
+    episodes = load_split(dataset_root)["heldout"]
+    demos = load_replay_demos(open_dataset(dataset_root), episodes)
+    result, seeds = scripted_reference(demos, load_metadata(dataset_root))
+    return {
+        "label": "scripted demonstrator's robot",
+        "success_rate": result.success_rate,
+        "num_episodes": len(episodes),
+        "noise_seeds": [int(seeds[0]), int(seeds[-1])],
+    }
 
 
 def strategy_space(experiment: Experiment, runs: Sequence[Run], dataset_root: Path) -> Figure:

@@ -21,6 +21,8 @@ import cogail_lerobot
 EXPERIMENTS_DIR = Path(cogail_lerobot.__file__).resolve().parents[1] / "eval"
 """The repository's experiment recipes; ``load_experiment`` resolves bare names against it."""
 BUDGET_NAMES = ("tiny", "small", "medium", "paper")
+REFERENCES = ("", "scripted_replay")
+"""Reference lines a curves experiment can draw (``Experiment.reference``)."""
 """tiny: seconds (tests); small: minutes; medium: about half an hour on a 2-core machine; paper."""
 
 
@@ -70,6 +72,9 @@ class Experiment:
     caption: str = ""
     metric: str = "replay_success"
     """Curves: the ``metrics.jsonl`` column drawn against updates."""
+    reference: str = ""
+    """Curves: a reference line, "scripted_replay" (the scripted demonstrator's robot replayed on the same
+    held-out demos, ``evaluation.replay.scripted_reference``) or "" for none."""
     path: str = ""
 
 
@@ -99,6 +104,8 @@ def load_experiment(name_or_path: str | Path) -> Experiment:
     _check_keys(raw, fields, {"name", "kind", "title", "variants", "budgets"}, where)
     if raw["kind"] not in KINDS:
         raise ValueError(f"{where}: kind must be one of {sorted(KINDS)}, got {raw['kind']!r}.")
+    if raw.get("reference", "") not in REFERENCES:
+        raise ValueError(f"{where}: reference must be one of {REFERENCES}, got {raw['reference']!r}.")
     variants = raw["variants"]
     if not isinstance(variants, list) or not variants:
         raise ValueError(f"{where}: variants must be a non-empty list of {{label, policy[, train]}}.")

@@ -186,5 +186,5 @@ def test_replay_command_seats_the_scripted_robot_with_unused_noise_seeds(scripte
     assert report["policy"] == "scripted demonstrator" and report["num_episodes"] == len(episodes)
     assert min(report["robot_seeds"]) >= 10**9  # the evaluation partners' block, never a dataset's
     # A seed block that overlaps the dataset's would replay training-time behaviour: refused.
-    assert commands.main([*argv[:3], "--robot.seed_base=0"]) == 2
+    assert commands.main([*argv[:3], "--partner_seed_base=0"]) == 2
     assert "fall among the seeds" in capsys.readouterr().err

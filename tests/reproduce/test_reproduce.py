@@ -24,6 +24,7 @@ def test_recipes_in_eval_describe_the_papers_experiments():
     sweep = [v.train["policy.lambda_classifier"] for v in load_experiment("fig8").variants]
     assert {0.3, 0.1, 0.01, 0.0} <= set(sweep) and min(sweep) < 0
     assert load_experiment("fig6").kind == "strategy_space"
+    assert fig7.reference == load_experiment("fig8").reference == "scripted_replay"
 
 
 @pytest.mark.parametrize(
@@ -33,6 +34,7 @@ def test_recipes_in_eval_describe_the_papers_experiments():
         ({"variants": []}, "non-empty list"),
         ({"budgets": {"huge": {"budget": "tiny", "dataset": "d", "seeds": 1}}}, "budgets must map"),
         ({"colour": "red"}, "unknown fields"),
+        ({"reference": "oracle"}, "reference must be one of"),
     ],
 )
 def test_bad_recipes_name_the_field_at_fault(tmp_path, change, message):
@@ -103,7 +105,12 @@ def test_tiny_reproduce_trains_draws_the_curve_and_skips_finished_runs_when_run_
     assert series["updates"] == [2, 3]  # the tiny budget evaluates every 2 updates and at the end
     assert len(series["mean"]) == 2 and series["per_seed"].keys() == {"0"}
     assert (out / "figure.png").read_bytes()[:4] == b"\x89PNG"
-    assert "![figure.png](figure.png)" in (out / "report.md").read_text()
+    report = (out / "report.md").read_text()
+    assert "![figure.png](figure.png)" in report
+    # The scripted demonstrator's robot on the same held-out demos, as the dashed reference.
+    reference = results["numbers"]["reference"]
+    assert reference["num_episodes"] == 4 and 0.0 <= reference["success_rate"] <= 1.0
+    assert reference["noise_seeds"][0] >= 10**9 and "Reference (dashed)" in report
     log = Path(run["dir"]) / "train.log"
     trained = log.stat().st_mtime_ns
 
@@ -136,8 +143,9 @@ def test_fig7_tiny_end_to_end_with_two_seeds(tmp_path):
     out = tmp_path / "fig7"
     assert commands.main(["fig7", "--budget", "tiny", "--seeds", "2", "--output_dir", str(out)]) == 0
     results = json.loads((out / "results.json").read_text())
-    assert set(results["numbers"]) == {"Co-GAIL", "alpha-1"} and len(results["runs"]) == 4
-    for series in results["numbers"].values():
+    assert set(results["numbers"]) == {"Co-GAIL", "alpha-1", "reference"} and len(results["runs"]) == 4
+    for label in ("Co-GAIL", "alpha-1"):
+        series = results["numbers"][label]
         assert series["per_seed"].keys() == {"0", "1"} and series["final"]["seeds"] == 2
     assert (out / "figure.png").stat().st_size > 0
     fig6 = tmp_path / "fig6"  # the same runs: only the figure is computed
