@@ -28,6 +28,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 import torch
@@ -153,9 +154,9 @@ def replay_evaluate(
     was_training = policy.training
     policy.eval()
     try:
-        return _replay(
+        return replay_with(
             demos,
-            lambda sim, states, rows: _PolicyRobot(policy, states),
+            lambda sim, states, rows, real: _PolicyRobot(policy, states),
             policy.config.human_action_dim,
             hold_steps,
             env_config,
@@ -184,10 +185,10 @@ def scripted_replay_evaluate(
     if seeds.shape != (len(demos),):
         raise ValueError(f"Need one noise seed per demo ({len(demos)}), got shape {seeds.shape}.")
 
-    def robot(sim, states, rows):
+    def robot(sim, states, rows, real):
         return _ScriptedRobotSeat(ScriptedRobot(demos.strategies[rows], seeds[rows]), sim)
 
-    return _replay(demos, robot, FETCH_QUEST.action_dim // 2, hold_steps, env_config, None)
+    return replay_with(demos, robot, FETCH_QUEST.action_dim // 2, hold_steps, env_config)
 
 
 def scripted_reference(
@@ -200,6 +201,16 @@ def scripted_reference(
     seeds = partner_seeds(0, len(demos), PARTNER_SEED_BASE if seed_base is None else seed_base)
     check_unused_seeds(metadata, seeds)
     return scripted_replay_evaluate(demos, seeds, hold_steps), seeds
+
+
+class RobotSeat(Protocol):
+    """Whatever plays the robot in a replayed batch of N episodes."""
+
+    def act(self, human: np.ndarray) -> np.ndarray:
+        """(N, A_R) robot actions for this step, given the human's (N, A_H) actions of the same step."""
+
+    def observe(self, step: StepResult) -> None:
+        """The step's outcome (episodes that ended are restarted by the simulator)."""
 
 
 class _PolicyRobot:
@@ -236,15 +247,17 @@ class _ScriptedRobotSeat:
             self.robot.reset(mask=step.done)
 
 
-def _replay(
+def replay_with(
     demos: ReplayDemos,
-    make_robot: Callable[[Simulator, np.ndarray, np.ndarray], _PolicyRobot | _ScriptedRobotSeat],
+    make_robot: Callable[[Simulator, np.ndarray, np.ndarray, int], RobotSeat],
     human_dim: int,
-    hold_steps: int,
-    env_config: EnvConfig | None,
-    workers: int | None,
+    hold_steps: int = 0,
+    env_config: EnvConfig | None = None,
+    workers: int | None = None,
 ) -> ReplayResult:
-    """Replay the demos in batches; ``make_robot(sim, first_states, demo_rows)`` seats each batch's robot."""
+    """Replay the demos in batches against the robot ``make_robot(sim, first_states, rows, real)`` seats
+    for each batch: ``rows`` (N,) are the demos its episodes replay, of which the first ``real`` count (a
+    short last batch repeats its first demo in the spare episodes, which are never looked at)."""
     if hold_steps < 0:
         raise ValueError(f"hold_steps must be >= 0, got {hold_steps}.")
     n = len(demos)
@@ -263,7 +276,7 @@ def _replay(
             human = _human_actions(demos, padded, human_dim, hold_steps, sim.max_steps)
             play_lengths = np.minimum(demo_lengths[padded] + hold_steps, sim.max_steps)
             play_lengths[len(rows) :] = 0
-            robot = make_robot(sim, states, padded)
+            robot = make_robot(sim, states, padded, len(rows))
             won, played = _replay_batch(robot, sim, human, play_lengths)
             success[rows], lengths[rows] = won[: len(rows)], played[: len(rows)]
     return result
@@ -284,7 +297,7 @@ def _human_actions(
 
 
 def _replay_batch(
-    robot: _PolicyRobot | _ScriptedRobotSeat, sim: Simulator, human: np.ndarray, play_lengths: np.ndarray
+    robot: RobotSeat, sim: Simulator, human: np.ndarray, play_lengths: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """Play one batch: (N,) won and steps played per episode; an episode with ``play_lengths`` 0 is not
     played."""

@@ -8,11 +8,10 @@ both roles come up in the mix the split holds:
 - upper bound: the robot is told the demo's true role and acts with that role's policy throughout;
 - fixed role r: the robot acts with role r's policy whatever the human does.
 
-``evaluation.replay.replay_evaluate`` drives a Co-GAIL policy's networks on its own history buffer, so it
-cannot run a composite robot with per-episode state; ``replay_role_switch`` plays the same protocol
-(same simulators, scenes and episode ends, strict end: the episode ends with the demo) through the
-policy's ``select_action``. With a told role it gives exactly what ``replay_evaluate`` gives for that role's
-policy, which the tests check.
+``replay_role_switch`` plays the replay protocol of ``evaluation.replay`` (its simulators, scenes and
+episode ends; strict end: the episode ends with the demo) with the role switch in the robot's seat,
+acting through the policy's ``select_action``. With a told role it gives exactly what ``replay_evaluate``
+gives for that role's policy, which the tests check.
 """
 
 from __future__ import annotations
@@ -27,8 +26,7 @@ from lerobot.configs import PreTrainedConfig
 from lerobot.utils.constants import OBS_STATE
 
 from cogail_lerobot.data.writer import load_split, open_dataset
-from cogail_lerobot.evaluation.replay import ReplayDemos, ReplayResult, load_replay_demos
-from cogail_lerobot.gail.simulators import open_simulator, replay_batch_size
+from cogail_lerobot.evaluation.replay import ReplayDemos, ReplayResult, load_replay_demos, replay_with
 from cogail_lerobot.policies.cogail.configuration_cogail import OBS_HUMAN_ACTION
 from cogail_lerobot.policies.cogail_role_switch.configuration_cogail_role_switch import CogailRoleSwitchConfig
 from cogail_lerobot.policies.cogail_role_switch.modeling_cogail_role_switch import CogailRoleSwitchPolicy
@@ -78,70 +76,56 @@ def replay_role_switch(
     """Replay every demo's human actions against the role switch (strict end), batched as the replay
     evaluation batches them; ``told_roles`` (E,) makes the robot act in those roles instead."""
     n = len(demos)
-    demo_lengths = np.array([len(a) for a in demos.actions], dtype=np.int64)
-    success, lengths = np.zeros(n, dtype=bool), np.zeros(n, dtype=np.int64)
-    horizon = 0
-    traces = []
-    batch = replay_batch_size(demos.env, n, workers)
+    horizon = max((len(a) for a in demos.actions), default=0)
+    acting_roles = np.full((horizon, n), -1, dtype=np.int64)
+
+    def seat(sim, states, rows, real):
+        told = None if told_roles is None else np.asarray(told_roles)[rows]
+        return _RoleSwitchSeat(policy, states, told, acting_roles, rows[:real])
+
     was_training = policy.training
     policy.eval()
-    with open_simulator(demos.env, None, batch, None, replay=True) as sim:
-        for start in range(0, n, batch):
-            rows = np.arange(start, min(start + batch, n))
-            # A short last batch fills its spare episodes with its first demo and never looks at them.
-            padded = np.concatenate([rows, np.full(batch - len(rows), rows[0])])
-            play_lengths = np.minimum(demo_lengths[padded], sim.max_steps)
-            play_lengths[len(rows) :] = 0
-            told = None if told_roles is None else np.asarray(told_roles)[padded]
-            won, played, acting = _replay_batch(policy, sim, demos, padded, play_lengths, told)
-            success[rows], lengths[rows] = won[: len(rows)], played[: len(rows)]
-            traces.append(acting[:, : len(rows)])
-            horizon = max(horizon, acting.shape[0])
-    policy.train(was_training)
-    acting_roles = np.full((horizon, n), -1, dtype=np.int64)
-    for start, trace in zip(range(0, n, batch), traces, strict=True):
-        acting_roles[: len(trace), start : start + trace.shape[1]] = trace
-    result = ReplayResult(success, lengths, demo_lengths, demos.roles.copy())
+    try:
+        result = replay_with(demos, seat, policy.detector.config.human_action_dim, workers=workers)
+    finally:
+        policy.train(was_training)
+    played = np.arange(horizon)[:, None] < result.lengths[None]
+    acting_roles[~played] = -1
     return RoleSwitchReplay(result, acting_roles)
 
 
-def _replay_batch(
-    policy: CogailRoleSwitchPolicy,
-    sim,
-    demos: ReplayDemos,
-    rows: np.ndarray,
-    play_lengths: np.ndarray,
-    told_roles: np.ndarray | None,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """One batch from the demos' first scenes: won, steps played and (T, N) acting roles."""
-    n, horizon = len(rows), int(play_lengths.max())
-    a_h = policy.detector.config.human_action_dim
-    human = np.zeros((horizon, n, a_h), dtype=np.float32)
-    for e, row in enumerate(rows):
-        demo = demos.actions[row][:horizon, :a_h]
-        human[: len(demo), e] = demo
-    device = next(policy.parameters()).device
-    policy.reset()
-    if told_roles is not None:
-        policy.tell_roles(torch.as_tensor(told_roles, device=device))
-    states = demos.env.start_scenes(sim, demos.seeds[rows], demos.roles[rows])
-    active = play_lengths > 0
-    success, lengths = np.zeros(n, dtype=bool), np.zeros(n, dtype=np.int64)
-    acting = np.full((horizon, n), -1, dtype=np.int64)
-    for t in range(horizon):
-        human_t = torch.from_numpy(human[t]).to(device)
-        batch = {OBS_STATE: torch.from_numpy(np.asarray(states, dtype=np.float32)).to(device)}
-        robot = policy.select_action(batch | {OBS_HUMAN_ACTION: human_t})
-        acting[t, active] = policy.last_roles.cpu().numpy()[active]
-        step = sim.step(torch.cat([human_t, robot], dim=1).cpu().numpy())
-        lengths += active
-        success |= step.success & active
-        # Finished episodes reset inside the simulator and play on unobserved; only `active` counts.
-        active &= ~step.done & (t + 1 < play_lengths)
-        if not active.any():
-            return success, lengths, acting[: t + 1]
-        states = step.states
-    return success, lengths, acting
+class _RoleSwitchSeat:
+    """The role switch in the replay's robot seat, writing the role it acted in at each step into
+    ``acting_roles[t, demo_rows]`` for the batch's first ``len(demo_rows)`` episodes."""
+
+    def __init__(
+        self,
+        policy: CogailRoleSwitchPolicy,
+        states: np.ndarray,
+        told_roles: np.ndarray | None,
+        acting_roles: np.ndarray,
+        demo_rows: np.ndarray,
+    ):
+        self.policy, self.acting_roles, self.demo_rows = policy, acting_roles, demo_rows
+        self.device = next(policy.parameters()).device
+        self.states, self.t = states, 0
+        policy.reset()
+        if told_roles is not None:
+            policy.tell_roles(torch.as_tensor(told_roles, device=self.device))
+
+    def act(self, human: np.ndarray) -> np.ndarray:
+        batch = {
+            OBS_STATE: torch.from_numpy(np.asarray(self.states, dtype=np.float32)).to(self.device),
+            OBS_HUMAN_ACTION: torch.from_numpy(human).to(self.device),
+        }
+        robot = self.policy.select_action(batch)
+        real = len(self.demo_rows)
+        self.acting_roles[self.t, self.demo_rows] = self.policy.last_roles.cpu().numpy()[:real]
+        self.t += 1
+        return robot.cpu().numpy()
+
+    def observe(self, step) -> None:
+        self.states = step.states
 
 
 def evaluate_role_switch(
