@@ -86,6 +86,7 @@ def play(
     max_steps: int = MAX_STEPS,
     record_codes: bool = False,
     before_step: Callable[[int, FetchQuestSim, np.ndarray], None] | None = None,
+    robot: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
 ) -> InteractiveResult:
     """Play ``num_episodes`` episodes of the robot with ``partner`` (None: self-play), all batched.
 
@@ -95,7 +96,12 @@ def play(
         record_codes: Keep the code of every step (``InteractiveResult.codes``).
         before_step: Called as ``before_step(t, sim, active)`` before the partner acts at step t, where
             the strategy-switch protocol changes the partner's strategy.
+        robot: Plays the robot half instead of ``policy``'s ψ and actor, as ``robot(history, human)``
+            -> (N, A_R) with the (N, K*S) history of ``policy``'s length and the human's (N, A_H) action
+            (a composite robot such as the role switch); needs a partner, and records no codes.
     """
+    if robot is not None and (partner is None or record_codes):
+        raise ValueError("A robot given by `robot` plays with a partner only, and has no codes to record.")
     if partner is None and prior_codes is None:
         raise ValueError("Self-play (no partner) needs prior_codes, one code per episode.")
     was_training = policy.training
@@ -122,10 +128,14 @@ def play(
             z = prior
             joint = model.actor(obs, z)
         else:
-            human = np.asarray(partner.act(sim, history.buffer), dtype=np.float32)
-            human = torch.from_numpy(human).to(device)
-            z = model.psi(obs, human) if model.psi is not None else obs.new_zeros(num_episodes, 0)
-            joint = torch.cat([human, model.actor(obs, z)[:, a_h:]], dim=1)
+            human_np = np.asarray(partner.act(sim, history.buffer), dtype=np.float32)
+            human = torch.from_numpy(human_np).to(device)
+            if robot is not None:
+                robot_half = torch.from_numpy(np.asarray(robot(history.buffer, human_np), np.float32))
+                joint = torch.cat([human, robot_half.to(device)], dim=1)
+            else:
+                z = model.psi(obs, human) if model.psi is not None else obs.new_zeros(num_episodes, 0)
+                joint = torch.cat([human, model.actor(obs, z)[:, a_h:]], dim=1)
         if codes is not None:
             codes[t, active] = z.cpu().numpy()[active]
         step = sim.step(joint.cpu().numpy())

@@ -25,13 +25,26 @@ import torch
 from lerobot.configs import PreTrainedConfig
 from lerobot.utils.constants import OBS_STATE
 
-from cogail_lerobot.data.writer import load_split, open_dataset
+from cogail_lerobot.data.writer import load_metadata, load_split, open_dataset
 from cogail_lerobot.evaluation.replay import ReplayDemos, ReplayResult, load_replay_demos, replay_with
 from cogail_lerobot.policies.cogail.configuration_cogail import OBS_HUMAN_ACTION
 from cogail_lerobot.policies.cogail_role_switch.configuration_cogail_role_switch import CogailRoleSwitchConfig
 from cogail_lerobot.policies.cogail_role_switch.modeling_cogail_role_switch import CogailRoleSwitchPolicy
 from cogail_lerobot.role_detection.sequences import load_role_sequences
 from cogail_lerobot.role_detection.training import decision_steps, evaluate_detector
+
+PARTNERS = ("replay", "scripted")
+"""Who plays the human: the held-out demos replayed open-loop, or the scripted human (Fetch-Quest)."""
+
+
+@dataclass(frozen=True)
+class Partner:
+    """Who plays the human (``PARTNERS``); for the scripted human, episodes per strategy and the first
+    noise seed (None: the evaluation partners' block)."""
+
+    kind: str
+    episodes: int
+    seed_base: int | None
 
 
 @dataclass
@@ -128,6 +141,50 @@ class _RoleSwitchSeat:
         self.states = step.states
 
 
+@torch.no_grad()
+def play_role_switch(
+    policy: CogailRoleSwitchPolicy,
+    strategies: np.ndarray,
+    roles: np.ndarray,
+    noise_seeds: np.ndarray,
+    told_roles: np.ndarray | None = None,
+) -> RoleSwitchReplay:
+    """Fetch-Quest episodes of the role switch with the scripted human (``evaluation.interactive``):
+    episode i's human plays strategy ``strategies[i]`` (whose role is ``roles[i]``) with noise seed
+    ``noise_seeds[i]`` and reacts to the robot; ``told_roles`` makes the robot act in those roles."""
+    from cogail_lerobot.evaluation.interactive import play
+    from cogail_lerobot.evaluation.partners import ScriptedPartner
+
+    n, state_dim = len(strategies), policy.detector.config.state_dim
+    device = next(policy.parameters()).device
+    trace: list[np.ndarray] = []
+
+    def robot(history: np.ndarray, human: np.ndarray) -> np.ndarray:
+        batch = {
+            OBS_STATE: torch.from_numpy(history[:, -state_dim:]).to(device),
+            OBS_HUMAN_ACTION: torch.from_numpy(human).to(device),
+        }
+        action = policy.select_action(batch)
+        trace.append(policy.last_roles.cpu().numpy())
+        return action.cpu().numpy()
+
+    was_training = policy.training
+    policy.eval()
+    policy.reset()
+    if told_roles is not None:
+        policy.tell_roles(torch.as_tensor(told_roles, device=device))
+    try:
+        played = play(policy.role_policies[0], ScriptedPartner(strategies, noise_seeds), n, robot=robot)
+    finally:
+        policy.train(was_training)
+    acting_roles = np.stack(trace)
+    acting_roles[np.arange(len(trace))[:, None] >= played.lengths[None]] = -1
+    # The horizon stands in for a demo's length: the scripted human plays on until the step cap.
+    horizon = np.full(n, len(trace), dtype=np.int64)
+    result = ReplayResult(played.success, played.lengths, horizon, np.asarray(roles, dtype=np.int64))
+    return RoleSwitchReplay(result, acting_roles)
+
+
 def evaluate_role_switch(
     checkpoint: str | Path,
     dataset_root: str | Path,
@@ -137,10 +194,17 @@ def evaluate_role_switch(
     device: str = "cpu",
     workers: int | None = None,
     torch_threads: int = 1,
+    partner: str = "replay",
+    episodes_per_strategy: int = 20,
+    partner_seed_base: int | None = None,
 ) -> dict:
     """Replay ``split`` of the dataset against the role switch, the upper bound and each fixed role.
 
     ``switch_rule`` / ``confidence`` override the checkpoint's, to compare rules on one checkpoint.
+    ``partner="scripted"`` (Fetch-Quest) plays the three robots with the scripted human instead of the
+    replayed demos: ``episodes_per_strategy`` episodes of each strategy label of the split, each
+    strategy's role read from the split's episodes, noise seeds the dataset never used (from
+    ``partner_seed_base``). The detector's offline numbers are the split's either way.
     Returns success rates (overall and per true role), the detector's accuracy by prefix length and
     decision steps on the demos, and how the acting role tracked the true role in the replays.
     ``torch_threads``: the replays run one small step at a time, where more threads only add
@@ -150,7 +214,14 @@ def evaluate_role_switch(
     torch.set_num_threads(torch_threads)
     try:
         return _evaluate(
-            Path(checkpoint), Path(dataset_root).expanduser(), split, switch_rule, confidence, device, workers
+            Path(checkpoint),
+            Path(dataset_root).expanduser(),
+            split,
+            switch_rule,
+            confidence,
+            device,
+            workers,
+            Partner(partner, episodes_per_strategy, partner_seed_base),
         )
     finally:
         torch.set_num_threads(threads)
@@ -164,7 +235,10 @@ def _evaluate(
     confidence: float | None,
     device: str,
     workers: int | None,
+    partner: Partner,
 ) -> dict:
+    if partner.kind not in PARTNERS:
+        raise ValueError(f"partner must be one of {PARTNERS}, got {partner.kind!r}.")
     splits = load_split(root)
     if not splits.get(split):
         raise ValueError(f"Dataset at {root} has no episodes in split {split!r}; it has {sorted(splits)}.")
@@ -190,12 +264,20 @@ def _evaluate(
             f"Dataset at {root} has roles {sorted(set(roles.tolist()))}; the checkpoint has {n_roles}."
         )
 
-    switch = replay_role_switch(policy, demos, workers=workers)
-    upper = replay_role_switch(policy, demos, told_roles=roles, workers=workers)
-    fixed = {
-        str(r): replay_role_switch(policy, demos, told_roles=np.full_like(roles, r), workers=workers)
-        for r in range(n_roles)
-    }
+    if partner.kind == "scripted":
+        strategies, roles, seeds = _scripted_episodes(demos, root, partner)
+        episode_ids = [{"strategy": int(s)} for s in strategies]
+
+        def play_robot(told: np.ndarray | None) -> RoleSwitchReplay:
+            return play_role_switch(policy, strategies, roles, seeds, told)
+    else:
+        episode_ids = [{"episode_index": int(e)} for e in episodes]
+
+        def play_robot(told: np.ndarray | None) -> RoleSwitchReplay:
+            return replay_role_switch(policy, demos, told_roles=told, workers=workers)
+
+    switch, upper = play_robot(None), play_robot(roles)
+    fixed = {str(r): play_robot(np.full_like(roles, r)) for r in range(n_roles)}
     sequences = load_role_sequences(dataset, episodes, policy.detector.config.sequence_length)
     detector = evaluate_detector(policy.detector, sequences.to(device))
     upper_rate = upper.result.success_rate
@@ -213,8 +295,36 @@ def _evaluate(
         "fixed_role": {r: replay.summary() for r, replay in fixed.items()},
         "role_switch_over_upper_bound": switch.result.success_rate / upper_rate if upper_rate else None,
         "detector": detector.to_dict(),
+        "partner": partner.kind,
         "episodes": [
-            {"episode_index": int(e), "role": int(r), "role_switch": bool(s), "upper_bound": bool(u)}
-            for e, r, s, u in zip(episodes, roles, switch.result.success, upper.result.success, strict=True)
+            ids | {"role": int(r), "role_switch": bool(s), "upper_bound": bool(u)}
+            for ids, r, s, u in zip(
+                episode_ids, roles, switch.result.success, upper.result.success, strict=True
+            )
         ],
     }
+
+
+def _scripted_episodes(demos: ReplayDemos, root: Path, partner: Partner):
+    """(strategies, roles, noise seeds) of the scripted human's episodes: ``partner.episodes`` per
+    strategy label of the split, each strategy's role the one its split episodes show."""
+    from cogail_lerobot.evaluation.partners import PARTNER_SEED_BASE, check_unused_seeds, partner_seeds
+    from cogail_lerobot.gail.simulators import FETCH_QUEST
+
+    if demos.env is not FETCH_QUEST:
+        raise ValueError(f"The scripted partner plays Fetch-Quest; this dataset is {demos.env.name}'s.")
+    if partner.episodes < 1:
+        raise ValueError(f"Need at least one episode per strategy, got {partner.episodes}.")
+    labels = np.unique(demos.strategies)
+    role_of = {}
+    for label in labels:
+        shown = np.unique(demos.roles[demos.strategies == label])
+        if len(shown) != 1:
+            raise ValueError(f"Strategy {label} shows roles {shown.tolist()} in the split; it must show one.")
+        role_of[int(label)] = int(shown[0])
+    strategies = np.repeat(labels, partner.episodes).astype(np.int64)
+    roles = np.array([role_of[int(s)] for s in strategies], dtype=np.int64)
+    base = PARTNER_SEED_BASE if partner.seed_base is None else partner.seed_base
+    seeds = partner_seeds(0, len(strategies), base)
+    check_unused_seeds(load_metadata(root), seeds)
+    return strategies, roles, seeds

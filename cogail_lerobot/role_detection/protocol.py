@@ -1,6 +1,7 @@
 """``cogail eval role-switch``: the role-switching robot against the upper bound and the fixed roles.
 
-Replays the held-out demos of the dataset against each ``cogail_role_switch`` checkpoint three ways
+Replays the held-out demos of the dataset against each ``cogail_role_switch`` checkpoint (or, with
+``--partner scripted``, plays them with the scripted human, who reacts to the robot) three ways
 (``role_detection.evaluate``): the detector picks the role policy (role switch), the robot is told the
 demo's true role (upper bound), and the robot keeps one role whatever the human does (fixed role r).
 Success rates carry Wilson intervals over the episodes; several checkpoints (one per training seed) add
@@ -25,8 +26,23 @@ FIXED_PREFIX = "fixed_role_"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from cogail_lerobot.role_detection.evaluate import PARTNERS
+
     parser.add_argument("--switch_rule", choices=("follow", "commit"), help="default: the checkpoint's")
     parser.add_argument("--confidence", type=float, help="probability at which commit locks")
+    parser.add_argument(
+        "--partner",
+        choices=PARTNERS,
+        default="replay",
+        help="who plays the human: the replayed held-out demos (default) or the scripted human, which "
+        "reacts to the robot (Fetch-Quest)",
+    )
+    parser.add_argument(
+        "--episodes", type=int, default=20, help="scripted partner: episodes per strategy (default 20)"
+    )
+    parser.add_argument(
+        "--partner_seed_base", type=int, default=None, help="scripted partner: first noise seed"
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -49,7 +65,15 @@ def run(args: argparse.Namespace) -> str:
                 "folder, e.g. RUN/pretrained_model of `cogail train policy=cogail_role_switch ...`."
             )
         report = evaluate_role_switch(
-            path, root, args.split, args.switch_rule, args.confidence, device=args.device
+            path,
+            root,
+            args.split,
+            args.switch_rule,
+            args.confidence,
+            device=args.device,
+            partner=args.partner,
+            episodes_per_strategy=args.episodes,
+            partner_seed_base=args.partner_seed_base,
         )
         per_policy.append(report | {"robots": robot_summaries(report)})
     results = {
@@ -60,7 +84,8 @@ def run(args: argparse.Namespace) -> str:
         "robots": pooled_robots(per_policy),
     }
     output_dir = args.output_dir or harness.default_output_dir(PROTOCOL)
-    title = f"Role switch vs upper bound vs fixed roles ({per_policy[0]['env']}, {args.split} replay)"
+    who = f"{args.split} replay" if args.partner == "replay" else "scripted human"
+    title = f"Role switch vs upper bound vs fixed roles ({per_policy[0]['env']}, {who})"
     path = harness.write_outputs(
         output_dir,
         results,
@@ -69,7 +94,7 @@ def run(args: argparse.Namespace) -> str:
     )
     robots = results["robots"]
     parts = ", ".join(f"{name} {harness.percent(r['success_rate'])}" for name, r in robots.items())
-    return f"role-switch replay success: {parts} ({len(per_policy)} checkpoint(s)) -> {path}"
+    return f"role-switch {args.partner} success: {parts} ({len(per_policy)} checkpoint(s)) -> {path}"
 
 
 def robot_summaries(report: dict) -> dict[str, dict]:

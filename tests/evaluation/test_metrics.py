@@ -30,6 +30,10 @@ def test_wilson_interval_stays_inside_0_1_and_shrinks_with_more_episodes():
     low, high = wilson_interval(0, 20)
     assert low == 0.0 and 0.1 < high < 0.2
     assert all(math.isnan(v) for v in wilson_interval(0, 0))
+    for n in range(1, 60):  # the interval always holds the rate, even where rounding would nudge it off
+        for wins in (0, n):
+            low, high = wilson_interval(wins, n)
+            assert low <= wins / n <= high
     with pytest.raises(ValueError, match="successes"):
         wilson_interval(3, 2)
 

@@ -157,6 +157,20 @@ def test_online_history_matches_the_dataset_windows(make_tiny_dataset):
     assert torch.equal(actions(single), actions(windows))
 
 
+def test_online_history_keeps_its_frames_when_the_caller_reuses_its_buffer(policy):
+    frames = torch.rand(5, 3, 10, generator=torch.Generator().manual_seed(0))
+    policy.reset()
+    fresh = [policy.history_from_batch({OBS_STATE: frame.clone()}) for frame in frames]
+    policy.reset()
+    buffer = torch.empty(3, 10)
+    reused = []
+    for frame in frames:  # one observation buffer, overwritten in place at every step
+        buffer.copy_(frame)
+        reused.append(policy.history_from_batch({OBS_STATE: buffer}))
+    for a, b in zip(fresh, reused, strict=True):
+        assert torch.equal(a, b)
+
+
 def test_prior_z_is_drawn_once_per_episode_from_the_seeded_generator(policy):
     frames = torch.rand(6, 3, 10)
     expected_z = torch.rand(3, 2, generator=torch.Generator().manual_seed(7)) * 2 - 1

@@ -1,4 +1,4 @@
-"""Fig. 10's core: the role switch, the upper bound and fixed roles on the replay protocol."""
+"""Fig. 10's core: the role switch, the upper bound and fixed roles, replayed or with the scripted human."""
 
 from __future__ import annotations
 
@@ -7,12 +7,19 @@ import json
 import numpy as np
 import pytest
 
-from cogail_lerobot.data.writer import load_split, open_dataset
+from cogail_lerobot.data.writer import load_metadata, load_split, open_dataset
 from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim
+from cogail_lerobot.evaluation.interactive import play
+from cogail_lerobot.evaluation.partners import ScriptedPartner
 from cogail_lerobot.evaluation.replay import ReplayResult, load_replay_demos, replay_evaluate
 from cogail_lerobot.policies.cogail_role_switch.modeling_cogail_role_switch import CogailRoleSwitchPolicy
 from cogail_lerobot.role_detection import commands
-from cogail_lerobot.role_detection.evaluate import RoleSwitchReplay, evaluate_role_switch, replay_role_switch
+from cogail_lerobot.role_detection.evaluate import (
+    RoleSwitchReplay,
+    evaluate_role_switch,
+    play_role_switch,
+    replay_role_switch,
+)
 
 
 @pytest.fixture
@@ -63,6 +70,40 @@ def test_evaluate_reports_the_three_robots_and_the_detector(tiny_recipe):
     assert 0.0 <= report["role_switch"]["success_rate"] <= 1.0
     assert len(report["detector"]["accuracy_by_prefix"]) >= 1
     assert [e["episode_index"] for e in report["episodes"]] == heldout
+
+
+def test_a_told_role_with_the_scripted_human_plays_as_that_roles_policy_does(tiny_recipe, recorded_steps):
+    run, _ = tiny_recipe
+    policy = CogailRoleSwitchPolicy.from_pretrained(run / "pretrained_model")
+    strategies, seeds = np.array([0, 1, 2, 3]), np.arange(10**9, 10**9 + 4)
+    roles = strategies % 2
+    for role in (0, 1):
+        recorded_steps.clear()
+        reference = play(policy.role_policies[role], ScriptedPartner(strategies, seeds), len(strategies))
+        expected = list(recorded_steps)
+        recorded_steps.clear()
+        told = play_role_switch(policy, strategies, roles, seeds, told_roles=np.full(4, role))
+        assert len(recorded_steps) == len(expected)
+        for ours, theirs in zip(recorded_steps, expected, strict=True):
+            np.testing.assert_allclose(ours, theirs, atol=1e-6)
+        np.testing.assert_array_equal(told.result.success, reference.success)
+        assert ((told.acting_roles == role) | (told.acting_roles == -1)).all()
+        assert (told.acting_roles[0] == role).all() and told.result.roles.tolist() == roles.tolist()
+
+
+def test_evaluate_with_the_scripted_human_reads_each_strategys_role_from_the_split(tiny_recipe):
+    run, root = tiny_recipe
+    report = evaluate_role_switch(run / "pretrained_model", root, partner="scripted", episodes_per_strategy=2)
+    assert report["partner"] == "scripted" and report["num_episodes"] == len(load_split(root)["heldout"])
+    records = {r["episode_index"]: r for r in load_metadata(root)["episodes"]}
+    role_of = {records[e]["strategy"]: records[e]["role"] for e in load_split(root)["heldout"]}
+    assert [(e["strategy"], e["role"]) for e in report["episodes"]] == [
+        (s, role_of[s]) for s in sorted(role_of) for _ in range(2)
+    ]
+    assert report["upper_bound"]["acting_role_accuracy"] == 1.0
+    assert report["upper_bound"]["num_episodes"] == 2 * len(role_of)
+    with pytest.raises(ValueError, match="partner must be one of"):
+        evaluate_role_switch(run / "pretrained_model", root, partner="bc")
 
 
 def test_evaluate_command_writes_the_report(tiny_recipe, tmp_path, capsys):

@@ -55,6 +55,18 @@ def test_eval_role_switch_writes_every_robot_with_wilson_intervals_and_a_plot(tr
     assert "![role_switch_success.png](role_switch_success.png)" in report and "| upper bound |" in report
 
 
+def test_eval_role_switch_with_the_scripted_human_plays_episodes_per_strategy(trained_role_switch, capsys):
+    run, root = trained_role_switch
+    out = run.parent / "eval_scripted"
+    argv = ["role-switch", f"--policy.path={run / 'pretrained_model'}", f"--dataset.root={root}"]
+    assert protocols.main([*argv, "--partner", "scripted", "--episodes", "3", "--output_dir", str(out)]) == 0
+    assert "role-switch scripted success: role_switch" in capsys.readouterr().out
+    results = json.loads((out / "results.json").read_text())
+    assert results["config"]["partner"] == "scripted"
+    assert all(robot["episodes"] == 4 * 3 for robot in results["robots"].values())
+    assert "scripted human" in (out / "report.md").read_text()
+
+
 def test_eval_role_switch_refuses_a_folder_that_is_no_checkpoint(tmp_path, capsys):
     argv = ["role-switch", f"--policy.path={tmp_path}", f"--dataset.root={tmp_path}"]
     assert protocols.main([*argv, "--output_dir", str(tmp_path / "out")]) == 2

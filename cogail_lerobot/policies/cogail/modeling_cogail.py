@@ -104,7 +104,8 @@ class CogailPolicy(PreTrainedPolicy):
             )
         if not self._history:
             self._history.extend(torch.zeros_like(state) for _ in range(self.config.history - 1))
-        self._history.append(state)
+        # A copy: callers may hand in a view of a buffer they overwrite on the next step.
+        self._history.append(state.clone())
         return torch.cat(list(self._history), dim=1)
 
     @torch.no_grad()
