@@ -286,7 +286,7 @@ def _evaluate(
         "dataset": str(root),
         "split": split,
         "env": demos.env.name,
-        "num_episodes": len(episodes),
+        "num_episodes": len(roles),
         "roles": {str(r): int((roles == r).sum()) for r in range(n_roles)},
         "switch_rule": config.switch_rule,
         "confidence": config.confidence,

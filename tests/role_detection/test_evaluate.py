@@ -94,14 +94,14 @@ def test_a_told_role_with_the_scripted_human_plays_as_that_roles_policy_does(tin
 def test_evaluate_with_the_scripted_human_reads_each_strategys_role_from_the_split(tiny_recipe):
     run, root = tiny_recipe
     report = evaluate_role_switch(run / "pretrained_model", root, partner="scripted", episodes_per_strategy=2)
-    assert report["partner"] == "scripted" and report["num_episodes"] == len(load_split(root)["heldout"])
+    assert report["partner"] == "scripted"
     records = {r["episode_index"]: r for r in load_metadata(root)["episodes"]}
     role_of = {records[e]["strategy"]: records[e]["role"] for e in load_split(root)["heldout"]}
     assert [(e["strategy"], e["role"]) for e in report["episodes"]] == [
         (s, role_of[s]) for s in sorted(role_of) for _ in range(2)
     ]
     assert report["upper_bound"]["acting_role_accuracy"] == 1.0
-    assert report["upper_bound"]["num_episodes"] == 2 * len(role_of)
+    assert report["upper_bound"]["num_episodes"] == report["num_episodes"] == 2 * len(role_of)
     with pytest.raises(ValueError, match="partner must be one of"):
         evaluate_role_switch(run / "pretrained_model", root, partner="bc")
 
