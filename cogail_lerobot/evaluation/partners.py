@@ -60,6 +60,14 @@ def check_unused_seeds(metadata: Mapping, seeds: np.ndarray) -> None:
         )
 
 
+def unused_partner_seeds(metadata: Mapping, count: int, base: int | None = None) -> np.ndarray:
+    """``count`` noise seeds of evaluation seed 0's block from ``base`` (default ``PARTNER_SEED_BASE``),
+    refused if the dataset whose ``meta/cogail.json`` is ``metadata`` could have drawn them."""
+    seeds = partner_seeds(0, count, PARTNER_SEED_BASE if base is None else base)
+    check_unused_seeds(metadata, seeds)
+    return seeds
+
+
 def episode_noise(seeds: Sequence[int], steps: int, dim: int = 2) -> np.ndarray:
     """(T, N, dim) standard normal draws, episode i's from ``np.random.default_rng(seeds[i])``."""
     return np.stack([np.random.default_rng(int(s)).standard_normal((steps, dim)) for s in seeds], axis=1)

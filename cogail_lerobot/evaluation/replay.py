@@ -196,10 +196,9 @@ def scripted_reference(
 ) -> tuple[ReplayResult, np.ndarray]:
     """``scripted_replay_evaluate`` with the evaluation partners' noise seeds (from ``seed_base``), checked
     unused by the dataset whose ``meta/cogail.json`` is ``metadata``; returns the result and the seeds."""
-    from cogail_lerobot.evaluation.partners import PARTNER_SEED_BASE, check_unused_seeds, partner_seeds
+    from cogail_lerobot.evaluation.partners import unused_partner_seeds
 
-    seeds = partner_seeds(0, len(demos), PARTNER_SEED_BASE if seed_base is None else seed_base)
-    check_unused_seeds(metadata, seeds)
+    seeds = unused_partner_seeds(metadata, len(demos), seed_base)
     return scripted_replay_evaluate(demos, seeds, hold_steps), seeds
 
 

@@ -26,7 +26,7 @@ GAIL_POLICY_TYPES = ("cogail", "cogail_alpha1", "ma_gail", "cogail_bc")
 """Policy types this trainer knows; ``cogail_bc`` stops after the behaviour-cloning phase."""
 
 COMPILE_MIN_UPDATES = 100
-"""Runs this long compile their losses by default: at ~1 s per update, the ~30 s compile pays back."""
+"""Runs this long compile their losses by default: at ~1 s per update, the ~20 s compile pays back."""
 
 
 def cpp_compiler() -> str | None:
@@ -84,8 +84,8 @@ class GailTrainConfig(TrainPipelineConfig):
             is missing; without one, a missing dataset is an error.
         eval_episodes: Held-out episodes replayed at each evaluation, evenly spaced over the split so
             that every role and strategy is in it (0 = all of them).
-        compile_losses: Compile the PPO and discriminator losses with ``torch.compile``: about 1.5x faster
-            minibatch steps after a one-off compilation of some 30 s, which needs a C++ compiler (``$CXX``
+        compile_losses: Compile the PPO and discriminator losses with ``torch.compile``: about 1.3x faster
+            updates after a one-off compilation of about 20 s, which needs a C++ compiler (``$CXX``
             or g++). None (the default) compiles for runs of at least ``COMPILE_MIN_UPDATES`` updates
             when a compiler is found; short runs (tests, ``budget=tiny``) stay eager.
         torch_threads: Torch intra-op threads; the networks are small, so more threads mostly add

@@ -279,8 +279,8 @@ def ppo_minibatch_loss(
 class LossFunctions:
     """The losses of an update's two inner loops, as written or compiled with ``torch.compile``.
 
-    Compiled, each minibatch step runs about 1.5x faster (fewer, fused kernels, a leaner backward), after
-    a one-off compilation of some 30 s: worth it for long runs only (``GailTrainConfig.compile_losses``).
+    Compiled, a whole update runs about 1.3x faster (fewer, fused kernels, a leaner backward), after a
+    one-off compilation of about 20 s: worth it for long runs only (``GailTrainConfig.compile_losses``).
     """
 
     ppo: Callable[..., tuple[Tensor, dict[str, Tensor]]] = ppo_minibatch_loss
@@ -290,7 +290,7 @@ class LossFunctions:
     def build(cls, compiled: bool) -> LossFunctions:
         if not compiled:
             return cls()
-        logger.info("Compiling the PPO and discriminator losses with torch.compile (once, about 30 s)")
+        logger.info("Compiling the PPO and discriminator losses with torch.compile (once, about 20 s)")
         # Its C++ toolchain probe warns about a missing CUDA runtime, which a CPU build never uses.
         logging.getLogger("torch.utils.cpp_extension").setLevel(logging.ERROR)
         return cls(

@@ -308,7 +308,7 @@ def _evaluate(
 def _scripted_episodes(demos: ReplayDemos, root: Path, partner: Partner):
     """(strategies, roles, noise seeds) of the scripted human's episodes: ``partner.episodes`` per
     strategy label of the split, each strategy's role the one its split episodes show."""
-    from cogail_lerobot.evaluation.partners import PARTNER_SEED_BASE, check_unused_seeds, partner_seeds
+    from cogail_lerobot.evaluation.partners import unused_partner_seeds
     from cogail_lerobot.gail.simulators import FETCH_QUEST
 
     if demos.env is not FETCH_QUEST:
@@ -324,7 +324,4 @@ def _scripted_episodes(demos: ReplayDemos, root: Path, partner: Partner):
         role_of[int(label)] = int(shown[0])
     strategies = np.repeat(labels, partner.episodes).astype(np.int64)
     roles = np.array([role_of[int(s)] for s in strategies], dtype=np.int64)
-    base = PARTNER_SEED_BASE if partner.seed_base is None else partner.seed_base
-    seeds = partner_seeds(0, len(strategies), base)
-    check_unused_seeds(load_metadata(root), seeds)
-    return strategies, roles, seeds
+    return strategies, roles, unused_partner_seeds(load_metadata(root), len(strategies), partner.seed_base)
