@@ -60,7 +60,9 @@ class GailTrainConfig(TrainPipelineConfig):
         total_env_steps: Environment steps of the whole run (6M in the original); it sets the number of
             updates, ``steps = total_env_steps // steps_per_update``.
         bc_epochs: Epochs of behaviour cloning (policy mean, z ~ U(-1, 1), to the expert joint action)
-            before the first update.
+            before the first update. 0 skips it: a run warm-started (``--policy.path``) from a GAIL
+            checkpoint keeps that checkpoint's z-conditioned behaviour, which random-z cloning washes out
+            (a self-play success of 0.99 fell to 0 after 30 epochs).
         disc_epochs: Discriminator epochs per update.
         disc_warmup_epochs: Discriminator epochs in each of the first ``disc_warmup_updates`` updates.
         disc_warmup_updates: Updates that use ``disc_warmup_epochs``.

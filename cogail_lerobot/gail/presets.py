@@ -4,6 +4,8 @@
 ``--policy.type=cogail_alpha1 --policy.history=10 ... --env.type=cogail_fetch
 --dataset.repo_id=cogail/fetch_quest --dataset_recipe=fetch_quest ... --seed=3``. Expansions come first
 and the user's own arguments last, so anything given explicitly (``key=value`` or ``--key=value``) wins.
+With ``policy.path=CKPT`` (a warm start) the checkpoint's config replaces the preset's policy fields, as
+``--policy.path`` does in lerobot-train; the preset then only has to name the checkpoint's type.
 
 An env brings its own settings on top of the 2D defaults: ``env=handover`` sets the original handover
 run's (least-squares discriminator, 5 BC epochs, 1.8M steps, both roles drawn per episode), lays its
@@ -173,13 +175,34 @@ def expand_short_form(args: list[str]) -> list[str]:
         expanded += _flags(budget)
     if chosen["policy"] is not None:
         fields = load_policy_preset(chosen["policy"]) | (env.policy if env is not None else {})
-        expanded += _flags(fields, prefix="policy.")
+        warm_start = flag_value(explicit, "policy.path")
+        if warm_start is None:
+            expanded += _flags(fields, prefix="policy.")
+        else:
+            _check_checkpoint_type(warm_start, fields["type"], chosen["policy"])
     if env is not None:
         recipe_name = recipe_name or env.recipe
     if recipe_name is not None:
         recipe = load_recipe(recipe_name)
         expanded += [f"--dataset.repo_id={recipe.repo_id}", f"--dataset_recipe={recipe_name}"]
     return expanded + explicit
+
+
+def _check_checkpoint_type(path: str, preset_type: str, preset: str) -> None:
+    """A ``policy.path`` checkpoint replaces the preset's policy fields (LeRobot takes the whole policy
+    config from the checkpoint), so it must be a policy of the preset's type."""
+    config = Path(path).expanduser() / "config.json"
+    if not config.is_file():
+        raise FileNotFoundError(
+            f"policy.path={path} is not a checkpoint (no config.json); pass a pretrained_model folder, e.g. "
+            "RUN/checkpoints/best/pretrained_model."
+        )
+    found = json.loads(config.read_text()).get("type")
+    if found != preset_type:
+        raise ValueError(
+            f"policy.path={path} holds a {found!r} policy but policy={preset} is {preset_type!r}; drop "
+            f"policy={preset} to train the checkpoint's own type, or pass a {preset_type!r} checkpoint."
+        )
 
 
 def _flags(values: dict, prefix: str = "") -> list[str]:

@@ -403,12 +403,17 @@ def _train(cfg: GailTrainConfig) -> TrainResult:
             load_training_checkpoint(cfg.checkpoint_path, state)
             logger.info("Resumed from %s at update %d/%d", cfg.checkpoint_path, state.update, cfg.steps)
         else:
-            clock = time.perf_counter()
-            loss = bc_warm_start(
-                policy, optimizers["policy"], expert, cfg.bc_epochs, cfg.batch_size, generator
-            )
-            seconds["bc"] += time.perf_counter() - clock
-            logger.info("Behaviour cloning: %d epochs, final loss %.4f", cfg.bc_epochs, loss)
+            if cfg.policy.pretrained_path is not None:
+                logger.info("Warm start from %s", cfg.policy.pretrained_path)
+            if cfg.bc_epochs:
+                clock = time.perf_counter()
+                loss = bc_warm_start(
+                    policy, optimizers["policy"], expert, cfg.bc_epochs, cfg.batch_size, generator
+                )
+                seconds["bc"] += time.perf_counter() - clock
+                logger.info("Behaviour cloning: %d epochs, final loss %.4f", cfg.bc_epochs, loss)
+            else:
+                logger.info("Behaviour cloning skipped (bc_epochs=0)")
 
         result = TrainResult(cfg.output_dir, state.update, state.update * cfg.steps_per_update, None, None)
         if policy.config.uses_gail:

@@ -5,7 +5,8 @@
     cogail role-detector assemble --detector.path=DIR --role_policy.paths DIR0 DIR1 --output_dir=DIR
                                   [--switch_rule follow|commit] [--confidence P]
     cogail role-detector recipe env=fetch_quest budget=tiny|small|paper output_dir=DIR [seed=S]
-                                [policy=cogail_alpha1|cogail] [detector.<field>=V] [role_switch.<field>=V]
+                                [policy=cogail_alpha1|cogail] [warm_start=shared|none|CKPT]
+                                [fine_tune_env_steps=N] [detector.<field>=V] [role_switch.<field>=V]
                                 [any `cogail train` key=value ...]
     cogail role-detector evaluate --policy.path=DIR --dataset.root=DIR [--split heldout] [--output_dir DIR]
                                   [--switch_rule follow|commit] [--confidence P]
@@ -29,7 +30,7 @@ from pathlib import Path
 EXIT_BAD_INPUT = 2
 EVAL_FILE = "role_switch_eval.json"
 DETECTOR_FLAG = "--detector."
-RECIPE_KEYS = ("env", "budget", "output_dir", "seed", "policy")
+RECIPE_KEYS = ("env", "budget", "output_dir", "seed", "policy", "warm_start", "fine_tune_env_steps")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -77,7 +78,10 @@ def _parser() -> argparse.ArgumentParser:
         description="The whole alpha-2 recipe (key=value arguments, as `cogail train`): "
         "env=fetch_quest|handover budget=tiny|small|paper output_dir=DIR [seed=S] "
         "[policy=cogail_alpha1|cogail, the role policies' preset; `cogail train policy=cogail_role_switch` "
-        "uses cogail_alpha1] [detector.<field>=V, detector.epochs=N] [role_switch.switch_rule=follow|commit] "
+        "uses cogail_alpha1] [warm_start=shared|none|CKPT: fine-tune the role policies from one policy "
+        "trained on all demos first (default), train each from scratch, or fine-tune a checkpoint] "
+        "[fine_tune_env_steps=N, default a tenth of the budget's] "
+        "[detector.<field>=V, detector.epochs=N] [role_switch.switch_rule=follow|commit] "
         "[any `cogail train` key=value, for both role runs].",
     )
     recipe.add_argument("args", nargs="*", metavar="key=value")
@@ -201,6 +205,8 @@ def run_recipe(pairs: list[str]) -> str:
         seed=int(chosen.get("seed", 0)),
         policy=chosen.get("policy", "cogail_alpha1"),
         overrides=overrides,
+        warm_start=chosen.get("warm_start", "shared"),
+        fine_tune_env_steps=int(chosen["fine_tune_env_steps"]) if "fine_tune_env_steps" in chosen else None,
     )
     heldout = run.detector.heldout
     accuracy = "" if heldout is None else f" (detector held-out accuracy {heldout.accuracy:.3f})"

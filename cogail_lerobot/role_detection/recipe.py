@@ -2,6 +2,7 @@
 assemble the role switch.
 
     OUT/datasets/role_<r>/            the dataset's role-r episodes, its splits kept (train / held-out)
+    OUT/shared/                       (warm_start=shared) a `cogail train` run on all the demonstrations
     OUT/role_<r>/                     a `cogail train` run on that subset (checkpoints, metrics, curves)
     OUT/detector/                     `cogail role-detector train` on the whole dataset's train split
     OUT/pretrained_model/             the assembled cogail_role_switch checkpoint
@@ -11,6 +12,13 @@ The role subsets are written with the project's own writer, not LeRobot's ``spli
 train / held-out split and the per-episode labels) and its renumbered episodes would no longer match it.
 Each role policy is the best held-out replay checkpoint of its run when the run evaluated one, else its
 last. The assembled checkpoint is written under a temporary name and renamed when complete.
+
+By default (``warm_start=shared``) each role policy is fine-tuned from one policy trained on the whole
+dataset, for a tenth of the budget's env steps and without a second behaviour-cloning pass. Trained
+from scratch on its half of the demonstrations (``warm_start=none``, the paper's literal recipe) a
+Fetch-Quest role policy of 1.5M env steps won 0% (role 1) and 20% (role 0) of the games with the
+scripted human; fine-tuned for 600k steps from a policy of the Fig. 7 runs, both won 92-96% in their
+own role. ``warm_start=CKPT`` fine-tunes from a checkpoint trained before.
 """
 
 from __future__ import annotations
@@ -50,6 +58,9 @@ SWITCH_PREFIX = "role_switch."
 """Overrides for the assembled role switch's config (``switch_rule``, ``confidence``)."""
 DETECTOR_TRAINING = {"epochs": int, "batch_size": int}
 BEST_DIR = "best"
+SHARED_RUN = "shared"
+FINE_TUNE_SHARE = 10
+"""A fine-tuned role run gets 1/FINE_TUNE_SHARE of the budget's env steps (at least one update)."""
 
 
 @dataclass
@@ -62,6 +73,8 @@ class RoleSwitchRun:
     role_checkpoints: list[Path]
     """The role policy checkpoint assembled for each role."""
     detector: DetectorTrainResult
+    warm_start: Path | None
+    """The checkpoint both role runs were fine-tuned from; None when they trained from scratch."""
 
 
 def train_role_switch(
@@ -72,6 +85,8 @@ def train_role_switch(
     policy: str = "cogail_alpha1",
     overrides: Sequence[str] = (),
     progress: bool = True,
+    warm_start: str = SHARED_RUN,
+    fine_tune_env_steps: int | None = None,
 ) -> RoleSwitchRun:
     """Train and assemble a role-switching robot for ``env`` (a ``cogail train`` env preset name).
 
@@ -86,6 +101,10 @@ def train_role_switch(
             (``switch_rule``, ``confidence``); anything else goes to both role runs as to ``cogail train``
             (e.g. ``dataset.root=DIR``, ``dataset=fetch_quest_tiny``, ``total_env_steps=...``).
         progress: Show progress bars.
+        warm_start: Where the role runs start: ``shared`` (train one policy on the whole dataset with the
+            budget first, then fine-tune it per role), ``none`` (each role from scratch, with the budget),
+            or a checkpoint folder of the role policies' type to fine-tune.
+        fine_tune_env_steps: Env steps of each fine-tuned role run; default a tenth of the budget's.
     """
     from cogail_lerobot.gail.commands import parse_config
     from cogail_lerobot.gail.presets import expand_short_form
@@ -98,20 +117,27 @@ def train_role_switch(
     detector_config, detector_training = _detector_settings(detector_args)
     base = [f"policy={policy}", f"env={env}", f"budget={budget}", f"seed={seed}", *trainer_args]
 
-    def role_run_config(role: int, extra: Sequence[str] = ()):
-        return parse_config(expand_short_form([*base, f"output_dir={output_dir / f'role_{role}'}", *extra]))
+    def run_config(name: str, extra: Sequence[str] = ()):
+        return parse_config(expand_short_form([*base, f"output_dir={output_dir / name}", *extra]))
 
-    first = role_run_config(0)
+    first = run_config(SHARED_RUN)
+    init = _warm_start_checkpoint(warm_start)
     dataset = prepare_dataset(first)
     # An env that stages a given role (the handover) must play each run's own role only.
     env_has_roles = hasattr(first.env, "role")
     subsets = write_role_subsets(dataset, output_dir / "datasets", progress=progress)
+    if warm_start == SHARED_RUN:
+        init = _role_checkpoint(train(first).output_dir)
+    fine_tune = []
+    if init is not None:
+        steps = fine_tune_env_steps or _fine_tune_steps(first.total_env_steps, first.steps_per_update)
+        fine_tune = [f"policy.path={init}", "bc_epochs=0", f"total_env_steps={steps}"]
     role_checkpoints = []
     for role, (root, repo_id) in enumerate(subsets):
-        extra = [f"dataset.root={root}", f"dataset.repo_id={repo_id}"]
+        extra = [f"dataset.root={root}", f"dataset.repo_id={repo_id}", *fine_tune]
         if env_has_roles:
             extra.append(f"env.role={role}")
-        result = train(role_run_config(role, extra))
+        result = train(run_config(f"role_{role}", extra))
         role_checkpoints.append(_role_checkpoint(result.output_dir))
     detector = train_detector(
         dataset.root,
@@ -124,7 +150,25 @@ def train_role_switch(
     checkpoint = assemble_checkpoint(
         detector.checkpoint, role_checkpoints, output_dir / PRETRAINED_MODEL_DIR, **switch_fields
     )
-    return RoleSwitchRun(output_dir, checkpoint, role_checkpoints, detector)
+    return RoleSwitchRun(output_dir, checkpoint, role_checkpoints, detector, init)
+
+
+def _warm_start_checkpoint(warm_start: str) -> Path | None:
+    """The checkpoint of ``warm_start=CKPT``, checked before anything is trained; None for the others."""
+    if warm_start in (SHARED_RUN, "none"):
+        return None
+    path = Path(warm_start).expanduser()
+    if not (path / "config.json").is_file():
+        raise FileNotFoundError(
+            f"warm_start={warm_start} is neither `shared`, `none` nor a checkpoint (no config.json there); "
+            "pass a pretrained_model folder, e.g. RUN/checkpoints/best/pretrained_model."
+        )
+    return path
+
+
+def _fine_tune_steps(total_env_steps: int, steps_per_update: int) -> int:
+    updates = max(1, total_env_steps // steps_per_update // FINE_TUNE_SHARE)
+    return updates * steps_per_update
 
 
 def write_role_subsets(

@@ -176,3 +176,25 @@ def test_missing_dataset_is_built_from_its_recipe_at_lerobots_default_place(tmp_
     assert "building it from recipe 'fetch_quest_tiny'" in out
     home = Path(os.environ["HF_LEROBOT_HOME"])
     assert (home / "cogail" / "fetch_quest_tiny" / "meta" / "info.json").is_file()
+
+
+def test_warm_start_from_a_checkpoint_with_a_preset_begins_from_its_weights(tiny_args, tmp_path, monkeypatch):
+    assert commands.main(tiny_args(policy="cogail_alpha1", out="first")) == 0
+    checkpoint = tmp_path / "first" / "checkpoints" / "last" / "pretrained_model"
+    saved = load_file(checkpoint / "model.safetensors")
+    updates = trainer_module._gail_updates
+    started_from = {}
+
+    def record_then_update(cfg, state, *args):
+        started_from.update({k: v.clone() for k, v in state.policy.state_dict().items()})
+        return updates(cfg, state, *args)
+
+    monkeypatch.setattr(trainer_module, "_gail_updates", record_then_update)
+    warm = tiny_args(f"policy.path={checkpoint}", "bc_epochs=0", policy="cogail_alpha1", out="warm")
+    assert commands.main(warm) == 0
+    assert saved.keys() <= started_from.keys()
+    assert all(torch.equal(saved[k], started_from[k]) for k in saved)
+    assert (tmp_path / "warm" / "checkpoints" / "last" / "pretrained_model" / "model.safetensors").is_file()
+
+    mismatched = tiny_args(f"policy.path={checkpoint}", policy="ma_gail", out="wrong")
+    assert commands.main(mismatched) == commands.EXIT_BAD_INPUT

@@ -18,13 +18,14 @@ from cogail_lerobot.role_detection.recipe import train_role_switch, write_role_s
 
 
 def test_recipe_trains_both_roles_and_the_detector_and_assembles_a_loadable_checkpoint(tiny_recipe):
-    run, _ = tiny_recipe
+    run, root = tiny_recipe
     assert sorted(p.name for p in run.iterdir()) == [
         "datasets",
         "detector",
         "pretrained_model",
         "role_0",
         "role_1",
+        "shared",
     ]
     checkpoint = run / "pretrained_model"
     assert sorted(p.name for p in checkpoint.iterdir()) == [
@@ -41,6 +42,13 @@ def test_recipe_trains_both_roles_and_the_detector_and_assembles_a_loadable_chec
         train_config = json.loads((best.parent / "train_config.json").read_text())
         assert train_config["dataset"]["root"] == str(run / "datasets" / f"role_{role}")
         assert train_config["policy"]["type"] == "cogail_alpha1" and train_config["seed"] == 0
+        # Fine-tuned from the shared run's best checkpoint: no second cloning pass, a tenth of the budget.
+        shared = run / "shared" / "checkpoints" / "best" / "pretrained_model"
+        assert train_config["policy"]["pretrained_path"] == str(shared)
+        assert train_config["bc_epochs"] == 0 and train_config["steps"] == 1
+    shared_config = json.loads((shared / "train_config.json").read_text())
+    assert shared_config["dataset"]["root"] == str(root) and shared_config["bc_epochs"] == 2
+    assert shared_config["policy"]["pretrained_path"] is None and shared_config["steps"] == 3
     assert json.loads((run / "detector" / "role_detector.json").read_text())["training"]["epochs"] == 5
     config = PreTrainedConfig.from_pretrained(checkpoint)
     config.pretrained_path = checkpoint
@@ -74,6 +82,31 @@ def test_recipe_refuses_an_existing_output_dir(tmp_path):
     (tmp_path / "run" / "file").write_text("x")
     with pytest.raises(FileExistsError, match="already exists"):
         train_role_switch("fetch_quest", "tiny", tmp_path / "run")
+
+
+def test_recipe_from_scratch_trains_each_role_with_the_whole_budget(tiny_recipe, tmp_path):
+    _, root = tiny_recipe
+    run = tmp_path / "scratch"
+    argv = ["recipe", "env=fetch_quest", "budget=tiny", f"output_dir={run}", "warm_start=none"]
+    argv += ["dataset=fetch_quest_tiny", f"dataset.root={root}", "detector.epochs=2", "detector.device=cpu"]
+    assert commands.main(argv) == 0
+    assert not (run / "shared").exists()
+    for role in (0, 1):
+        config = json.loads(
+            (
+                run / f"role_{role}" / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
+            ).read_text()
+        )
+        assert (
+            config["policy"]["pretrained_path"] is None and config["bc_epochs"] == 2 and config["steps"] == 3
+        )
+
+
+def test_recipe_refuses_a_warm_start_that_is_no_checkpoint_before_training(tmp_path, capsys):
+    argv = ["recipe", "env=fetch_quest", "budget=tiny", f"output_dir={tmp_path / 'run'}"]
+    assert commands.main([*argv, f"warm_start={tmp_path}"]) == 2
+    assert "neither `shared`, `none` nor a checkpoint" in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()
 
 
 def test_recipe_rejects_unknown_role_switch_fields(tmp_path):
