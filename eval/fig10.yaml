@@ -1,18 +1,37 @@
 # Fig. 10 of the paper (§IV-C): the role-switching robot (alpha-2: detector + one alpha-1 policy per role)
-# against an upper bound told the true role and robots that keep one role, replaying the held-out
-# demonstrations of both roles. Each run is the whole recipe, `cogail train policy=cogail_role_switch`.
+# against an upper bound told the true role and robots that keep one role. Each run is the whole recipe,
+# `cogail train policy=cogail_role_switch`: one policy on all the demos, fine-tuned per role, and the
+# detector. The robots play the scripted human (noise seeds the dataset never used), who reacts to the
+# robot; `partner: replay` replays the held-out demos instead, whose open-loop human caps any robot
+# near the scripted demonstrator's own 52%.
 name: fig10
 kind: role_switch
 title: "Fig. 10: role switch vs upper bound vs fixed roles"
 caption: >
-  Replay success on the held-out demonstrations (the human half open-loop, both roles), pooled over
-  training seeds; error bars are 95% Wilson intervals over the episodes, the table adds the 95%
-  t-interval over seeds.
+  Success with the scripted human, partner_episodes episodes per strategy label (each strategy's role
+  from the held-out split), pooled over training seeds; error bars are 95% Wilson intervals over the
+  episodes, the table adds the 95% t-interval over seeds.
 env: fetch_quest
+partner: scripted
 variants:
   - {label: alpha-2, policy: cogail_role_switch}
 budgets:
-  tiny: {budget: tiny, dataset: fetch_quest_tiny, seeds: 1, train: {detector.epochs: 3, detector.device: cpu}}
-  small: {budget: small, dataset: fetch_quest, seeds: 2}
-  medium: {budget: paper, dataset: fetch_quest, seeds: 2, train: {total_env_steps: 1500000, env_eval_freq: 25}}
-  paper: {budget: paper, dataset: fetch_quest, seeds: 5, train: {total_env_steps: 3000000, env_eval_freq: 30}}
+  tiny:
+    budget: tiny
+    dataset: fetch_quest_tiny
+    seeds: 1
+    partner_episodes: 1
+    train: {detector.epochs: 3, detector.device: cpu}
+  small: {budget: small, dataset: fetch_quest, seeds: 2, partner_episodes: 50}
+  medium:
+    budget: paper
+    dataset: fetch_quest
+    seeds: 2
+    partner_episodes: 50
+    train: {total_env_steps: 1500000, env_eval_freq: 25}
+  paper:
+    budget: paper
+    dataset: fetch_quest
+    seeds: 5
+    partner_episodes: 100
+    train: {total_env_steps: 3000000, env_eval_freq: 25, fine_tune_env_steps: 600000}

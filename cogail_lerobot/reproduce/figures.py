@@ -259,22 +259,28 @@ def role_switch(experiment: Experiment, runs: Sequence[Run], dataset_root: Path)
     for variant in experiment.variants:
         per_seed = []
         for run in sorted((r for r in runs if r.variant == variant), key=lambda r: r.seed):
-            report = evaluate_role_switch(run.checkpoint, dataset_root)
+            report = evaluate_role_switch(
+                run.checkpoint,
+                dataset_root,
+                partner=experiment.partner,
+                episodes_per_strategy=run.budget.partner_episodes,
+            )
             per_seed.append(
                 {"seed": run.seed, "robots": robot_summaries(report), "detector": report["detector"]}
             )
         numbers[variant.label] = {
             "policy": variant.policy,
             "settings": variant.train,
+            "partner": experiment.partner,
             "robots": pooled_robots(per_seed),
             "per_seed": per_seed,
         }
         lines += [f"{variant.label}:", "", *robot_table(numbers[variant.label]["robots"])]
     # One panel: the recipes compare the robots of one variant.
     label = experiment.variants[0].label
-    files = {
-        FIGURE_FILE: lambda path: plot_robots(numbers[label]["robots"], f"{experiment.title}: {label}", path)
-    }
+    who = "held-out replay" if experiment.partner == "replay" else "scripted human"
+    title = f"{experiment.title}: {label}, {who}"
+    files = {FIGURE_FILE: lambda path: plot_robots(numbers[label]["robots"], title, path)}
     return Figure(files, numbers, lines)
 
 

@@ -23,6 +23,8 @@ EXPERIMENTS_DIR = Path(cogail_lerobot.__file__).resolve().parents[1] / "eval"
 BUDGET_NAMES = ("tiny", "small", "medium", "paper")
 REFERENCES = ("", "scripted_replay")
 """Reference lines a curves experiment can draw (``Experiment.reference``)."""
+PARTNERS = ("replay", "scripted")
+"""Humans a role-switch experiment plays its robots with (``Experiment.partner``)."""
 """tiny: seconds (tests); small: minutes; medium: about half an hour on a 2-core machine; paper."""
 
 
@@ -53,6 +55,8 @@ class Budget:
     """Training seeds per variant (0 .. seeds-1) unless ``--seeds`` says otherwise."""
     train: dict[str, object] = field(default_factory=dict)
     """Settings every run of this budget gets (e.g. the paper's 500 updates, evaluated every 30)."""
+    partner_episodes: int = 20
+    """Role switch with the scripted partner: episodes per strategy label each checkpoint plays."""
 
     @property
     def slug(self) -> str:
@@ -75,6 +79,9 @@ class Experiment:
     reference: str = ""
     """Curves: a reference line, "scripted_replay" (the scripted demonstrator's robot replayed on the same
     held-out demos, ``evaluation.replay.scripted_reference``) or "" for none."""
+    partner: str = "replay"
+    """Role switch: the human, "replay" (the held-out demos open-loop) or "scripted" (the scripted
+    demonstrator with noise seeds the dataset never used, reacting to the robot)."""
     path: str = ""
 
 
@@ -106,6 +113,8 @@ def load_experiment(name_or_path: str | Path) -> Experiment:
         raise ValueError(f"{where}: kind must be one of {sorted(KINDS)}, got {raw['kind']!r}.")
     if raw.get("reference", "") not in REFERENCES:
         raise ValueError(f"{where}: reference must be one of {REFERENCES}, got {raw['reference']!r}.")
+    if raw.get("partner", "replay") not in PARTNERS:
+        raise ValueError(f"{where}: partner must be one of {PARTNERS}, got {raw['partner']!r}.")
     variants = raw["variants"]
     if not isinstance(variants, list) or not variants:
         raise ValueError(f"{where}: variants must be a non-empty list of {{label, policy[, train]}}.")
@@ -120,19 +129,25 @@ def load_experiment(name_or_path: str | Path) -> Experiment:
     for name, budget in budgets.items():
         _check_keys(
             budget,
-            {"budget", "dataset", "seeds", "train"},
+            {"budget", "dataset", "seeds", "train", "partner_episodes"},
             {"budget", "dataset", "seeds"},
             f"{where}, budget {name}",
         )
-        if not isinstance(budget["seeds"], int) or budget["seeds"] < 1:
-            raise ValueError(
-                f"{where}, budget {name}: seeds must be a positive integer, got {budget['seeds']!r}."
-            )
+        for key in ("seeds", "partner_episodes"):
+            value = budget.get(key, 1)
+            if not isinstance(value, int) or value < 1:
+                raise ValueError(f"{where}, budget {name}: {key} must be a positive integer, got {value!r}.")
     return Experiment(
         **{k: v for k, v in raw.items() if k not in ("variants", "budgets")},
         variants=tuple(Variant(v["label"], v["policy"], dict(v.get("train") or {})) for v in variants),
         budgets={
-            name: Budget(b["budget"], b["dataset"], b["seeds"], dict(b.get("train") or {}))
+            name: Budget(
+                b["budget"],
+                b["dataset"],
+                b["seeds"],
+                dict(b.get("train") or {}),
+                b.get("partner_episodes", 20),
+            )
             for name, b in budgets.items()
         },
         path=str(path),

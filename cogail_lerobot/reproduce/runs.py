@@ -77,6 +77,8 @@ class Run:
     root: Path
     args: tuple[str, ...]
     """Arguments of the trainer's command."""
+    budget: Budget
+    """The experiment budget the run belongs to (its evaluation settings too)."""
 
     @property
     def trainer(self) -> Trainer:
@@ -168,7 +170,7 @@ def plan_runs(
                     f"output_dir={root / TRAIN_DIR}",
                     *(f"{key}={value}" for key, value in settings.items()),
                 )
-            runs.append(Run(variant, seed, root.resolve(), args))
+            runs.append(Run(variant, seed, root.resolve(), args, budget))
     return runs
 
 

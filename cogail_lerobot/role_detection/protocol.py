@@ -142,7 +142,7 @@ def plot_robots(robots: dict[str, dict], title: str, path: Path) -> None:
     colors = [f"C{i % 10}" for i in range(len(names))]
     ax.bar(range(len(names)), rates, yerr=[rates - ci[0], ci[1] - rates], color=colors, capsize=4)
     ax.set_xticks(range(len(names)), [n.replace("_", " ") for n in names], fontsize=8)
-    ax.set(ylabel="replay success", ylim=(0, 1.05))
+    ax.set(ylabel="success rate", ylim=(0, 1.05))
     ax.set_title(f"{title}\n95% Wilson intervals over {robots[names[0]]['episodes']} episodes", fontsize=9)
     ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()

@@ -35,6 +35,7 @@ def test_recipes_in_eval_describe_the_papers_experiments():
         ({"budgets": {"huge": {"budget": "tiny", "dataset": "d", "seeds": 1}}}, "budgets must map"),
         ({"colour": "red"}, "unknown fields"),
         ({"reference": "oracle"}, "reference must be one of"),
+        ({"partner": "robot"}, "partner must be one of"),
     ],
 )
 def test_bad_recipes_name_the_field_at_fault(tmp_path, change, message):
