@@ -6,7 +6,8 @@
                                   [--switch_rule follow|commit] [--confidence P]
     cogail role-detector recipe env=fetch_quest budget=tiny|small|paper output_dir=DIR [seed=S]
                                 [policy=cogail_alpha1|cogail] [warm_start=shared|none|CKPT]
-                                [fine_tune_env_steps=N] [detector.<field>=V] [role_switch.<field>=V]
+                                [fine_tune_env_steps=N] [detector_dataset=RECIPE|DIR]
+                                [detector.<field>=V] [role_switch.<field>=V]
                                 [any `cogail train` key=value ...]
     cogail role-detector evaluate --policy.path=DIR --dataset.root=DIR [--split heldout] [--output_dir DIR]
                                   [--switch_rule follow|commit] [--confidence P]
@@ -30,7 +31,16 @@ from pathlib import Path
 EXIT_BAD_INPUT = 2
 EVAL_FILE = "role_switch_eval.json"
 DETECTOR_FLAG = "--detector."
-RECIPE_KEYS = ("env", "budget", "output_dir", "seed", "policy", "warm_start", "fine_tune_env_steps")
+RECIPE_KEYS = (
+    "env",
+    "budget",
+    "output_dir",
+    "seed",
+    "policy",
+    "warm_start",
+    "fine_tune_env_steps",
+    "detector_dataset",
+)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -81,6 +91,7 @@ def _parser() -> argparse.ArgumentParser:
         "uses cogail_alpha1] [warm_start=shared|none|CKPT: fine-tune the role policies from one policy "
         "trained on all demos first (default), train each from scratch, or fine-tune a checkpoint] "
         "[fine_tune_env_steps=N, default a tenth of the budget's] "
+        "[detector_dataset=RECIPE|DIR: train the detector on another dataset, e.g. fetch_quest_large] "
         "[detector.<field>=V, detector.epochs=N] [role_switch.switch_rule=follow|commit] "
         "[any `cogail train` key=value, for both role runs].",
     )
@@ -207,6 +218,7 @@ def run_recipe(pairs: list[str]) -> str:
         overrides=overrides,
         warm_start=chosen.get("warm_start", "shared"),
         fine_tune_env_steps=int(chosen["fine_tune_env_steps"]) if "fine_tune_env_steps" in chosen else None,
+        detector_dataset=chosen.get("detector_dataset"),
     )
     heldout = run.detector.heldout
     accuracy = "" if heldout is None else f" (detector held-out accuracy {heldout.accuracy:.3f})"

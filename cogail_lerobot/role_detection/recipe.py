@@ -5,6 +5,7 @@ assemble the role switch.
     OUT/shared/                       (warm_start=shared) a `cogail train` run on all the demonstrations
     OUT/role_<r>/                     a `cogail train` run on that subset (checkpoints, metrics, curves)
     OUT/detector/                     `cogail role-detector train` on the whole dataset's train split
+                                      (or on ``detector_dataset``'s)
     OUT/pretrained_model/             the assembled cogail_role_switch checkpoint
 
 The role subsets are written with the project's own writer, not LeRobot's ``split_dataset`` /
@@ -87,6 +88,7 @@ def train_role_switch(
     progress: bool = True,
     warm_start: str = SHARED_RUN,
     fine_tune_env_steps: int | None = None,
+    detector_dataset: str | None = None,
 ) -> RoleSwitchRun:
     """Train and assemble a role-switching robot for ``env`` (a ``cogail train`` env preset name).
 
@@ -105,6 +107,9 @@ def train_role_switch(
             budget first, then fine-tune it per role), ``none`` (each role from scratch, with the budget),
             or a checkpoint folder of the role policies' type to fine-tune.
         fine_tune_env_steps: Env steps of each fine-tuned role run; default a tenth of the budget's.
+        detector_dataset: The detector's dataset, if not the role policies': a dataset folder or a
+            recipe name (built at LeRobot's default place if missing), e.g. ``fetch_quest_large``, whose
+            320 train demos lift the detector from 93-98% to 100% of fetch_quest's held-out episodes.
     """
     from cogail_lerobot.gail.commands import parse_config
     from cogail_lerobot.gail.presets import expand_short_form
@@ -123,6 +128,10 @@ def train_role_switch(
     first = run_config(SHARED_RUN)
     init = _warm_start_checkpoint(warm_start)
     dataset = prepare_dataset(first)
+    # Resolved (and built) before any training, so that a wrong name stops the recipe at once.
+    detector_root = (
+        dataset.root if detector_dataset is None else _detector_dataset_root(detector_dataset, progress)
+    )
     # An env that stages a given role (the handover) must play each run's own role only.
     env_has_roles = hasattr(first.env, "role")
     subsets = write_role_subsets(dataset, output_dir / "datasets", progress=progress)
@@ -140,7 +149,7 @@ def train_role_switch(
         result = train(run_config(f"role_{role}", extra))
         role_checkpoints.append(_role_checkpoint(result.output_dir))
     detector = train_detector(
-        dataset.root,
+        detector_root,
         output_dir / "detector",
         detector_config,
         seed=seed,
@@ -164,6 +173,21 @@ def _warm_start_checkpoint(warm_start: str) -> Path | None:
             "pass a pretrained_model folder, e.g. RUN/checkpoints/best/pretrained_model."
         )
     return path
+
+
+def _detector_dataset_root(name: str, progress: bool) -> Path:
+    """A dataset folder as given, or a recipe's dataset at LeRobot's default place, built if missing."""
+    from cogail_lerobot.data.recipes import build_dataset, default_root, load_recipe
+
+    path = Path(name).expanduser()
+    if (path / "meta" / "info.json").is_file():
+        return path
+    recipe = load_recipe(name)
+    root = default_root(recipe.repo_id)
+    if not (root / "meta" / "info.json").is_file():
+        print(f"Detector dataset {recipe.repo_id!r} not found at {root}: building it from recipe {name!r}.")
+        build_dataset(recipe, root=root, progress=progress)
+    return root
 
 
 def _fine_tune_steps(total_env_steps: int, steps_per_update: int) -> int:

@@ -10,6 +10,7 @@ from lerobot.configs import PreTrainedConfig
 from lerobot.policies.factory import make_policy
 from lerobot.utils.constants import ACTION, OBS_STATE
 
+from cogail_lerobot.data.recipes import default_root
 from cogail_lerobot.data.writer import load_metadata, load_split, open_dataset
 from cogail_lerobot.envs.configs import FetchQuestEnvConfig
 from cogail_lerobot.policies.cogail_role_switch.modeling_cogail_role_switch import CogailRoleSwitchPolicy
@@ -84,12 +85,18 @@ def test_recipe_refuses_an_existing_output_dir(tmp_path):
         train_role_switch("fetch_quest", "tiny", tmp_path / "run")
 
 
-def test_recipe_from_scratch_trains_each_role_with_the_whole_budget(tiny_recipe, tmp_path):
+def test_recipe_from_scratch_trains_each_role_with_the_whole_budget_and_its_detector_elsewhere(
+    tiny_recipe, tmp_path
+):
     _, root = tiny_recipe
     run = tmp_path / "scratch"
     argv = ["recipe", "env=fetch_quest", "budget=tiny", f"output_dir={run}", "warm_start=none"]
     argv += ["dataset=fetch_quest_tiny", f"dataset.root={root}", "detector.epochs=2", "detector.device=cpu"]
-    assert commands.main(argv) == 0
+    # A recipe name: built at LeRobot's default place first (the test's own HF_LEROBOT_HOME).
+    assert commands.main([*argv, "detector_dataset=fetch_quest_tiny"]) == 0
+    detector_root = default_root("cogail/fetch_quest_tiny")
+    assert (detector_root / "meta" / "info.json").is_file() and detector_root != root
+    assert json.loads((run / "detector" / "role_detector.json").read_text())["dataset"] == str(detector_root)
     assert not (run / "shared").exists()
     for role in (0, 1):
         config = json.loads(
@@ -102,10 +109,16 @@ def test_recipe_from_scratch_trains_each_role_with_the_whole_budget(tiny_recipe,
         )
 
 
-def test_recipe_refuses_a_warm_start_that_is_no_checkpoint_before_training(tmp_path, capsys):
+def test_recipe_refuses_a_warm_start_or_detector_dataset_that_is_not_there_before_training(
+    tiny_recipe, tmp_path, capsys
+):
+    _, root = tiny_recipe
     argv = ["recipe", "env=fetch_quest", "budget=tiny", f"output_dir={tmp_path / 'run'}"]
+    argv += ["dataset=fetch_quest_tiny", f"dataset.root={root}"]
     assert commands.main([*argv, f"warm_start={tmp_path}"]) == 2
     assert "neither `shared`, `none` nor a checkpoint" in capsys.readouterr().err
+    assert commands.main([*argv, "detector_dataset=fetch_quest_huge"]) == 2
+    assert "Unknown dataset recipe 'fetch_quest_huge'" in capsys.readouterr().err
     assert not (tmp_path / "run").exists()
 
 
