@@ -3,7 +3,9 @@
 # `cogail train policy=cogail_role_switch`: one policy on all the demos, fine-tuned per role, and the
 # detector. The robots play the scripted human (noise seeds the dataset never used), who reacts to the
 # robot; `partner: replay` replays the held-out demos instead, whose open-loop human caps any robot
-# near the scripted demonstrator's own 52%.
+# near the scripted demonstrator's own 52%. From the medium budget on, the detector learns from
+# fetch_quest_large (4x the train demos, the same held-out split): on fetch_quest's 120 it misses 2-4
+# of the 60 held-out episodes.
 name: fig10
 kind: role_switch
 title: "Fig. 10: role switch vs upper bound vs fixed roles"
@@ -28,10 +30,14 @@ budgets:
     dataset: fetch_quest
     seeds: 2
     partner_episodes: 50
-    train: {total_env_steps: 1500000, env_eval_freq: 25}
+    train: {total_env_steps: 1500000, env_eval_freq: 25, detector_dataset: fetch_quest_large}
   paper:
     budget: paper
     dataset: fetch_quest
     seeds: 5
     partner_episodes: 100
-    train: {total_env_steps: 3000000, env_eval_freq: 25, fine_tune_env_steps: 600000}
+    train:
+      total_env_steps: 3000000
+      env_eval_freq: 25
+      fine_tune_env_steps: 600000
+      detector_dataset: fetch_quest_large
