@@ -63,6 +63,14 @@ def test_runs_are_named_by_what_they_train_so_experiments_share_them(tmp_path):
     fig8 = load_experiment("fig8")
     roots = {r.root for r in plan_runs(fig8, fig8.budgets["tiny"], 1, tmp_path, ROOT, "cogail/fetch_quest")}
     assert len(roots) == len(fig8.variants)  # each lambda_3 its own run
+    # fig8_space draws the strategy space of exactly fig8's runs, at every budget.
+    fig8_space = load_experiment("fig8_space")
+    assert fig8_space.kind == "strategy_space" and set(fig8_space.budgets) == set(fig8.budgets)
+    for name in fig8.budgets:
+        plans = [
+            plan_runs(e, e.budgets[name], 2, tmp_path, ROOT, "cogail/fetch_quest") for e in (fig8, fig8_space)
+        ]
+        assert [(r.root, r.args) for r in plans[0]] == [(r.root, r.args) for r in plans[1]], name
 
 
 def test_a_killed_run_resumes_and_a_foreign_folder_is_refused(tmp_path):
