@@ -222,7 +222,8 @@ def run_recipe(pairs: list[str]) -> str:
     )
     heldout = run.detector.heldout
     accuracy = "" if heldout is None else f" (detector held-out accuracy {heldout.accuracy:.3f})"
-    return f"cogail_role_switch checkpoint -> {run.checkpoint}{accuracy}"
+    start = "" if run.warm_start is None else f"; role policies fine-tuned from {run.warm_start}"
+    return f"cogail_role_switch checkpoint -> {run.checkpoint}{accuracy}{start}"
 
 
 def _evaluate(args: argparse.Namespace, detector_flags: list[str]) -> str:

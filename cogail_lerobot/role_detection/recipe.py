@@ -16,10 +16,11 @@ last. The assembled checkpoint is written under a temporary name and renamed whe
 
 By default (``warm_start=shared``) each role policy is fine-tuned from one policy trained on the whole
 dataset, for a tenth of the budget's env steps and without a second behaviour-cloning pass. Trained
-from scratch on its half of the demonstrations (``warm_start=none``, the paper's literal recipe) a
-Fetch-Quest role policy of 1.5M env steps won 0% (role 1) and 20% (role 0) of the games with the
-scripted human; fine-tuned for 600k steps from a policy of the Fig. 7 runs, both won 92-96% in their
-own role. ``warm_start=CKPT`` fine-tunes from a checkpoint trained before.
+from scratch on its half of the demonstrations (``warm_start=none``, the paper's literal recipe), the
+Fetch-Quest role-1 policy of 1.5M env steps never won with the scripted human, and no robot reached
+more than 20%. Fine-tuned for 600k steps from the Fig. 7 policies, the role switch won 73% over 5
+seeds, as often as the upper bound told the true role (``docs/results.md``, Fig. 10).
+``warm_start=CKPT`` fine-tunes from a checkpoint trained before.
 """
 
 from __future__ import annotations
@@ -109,7 +110,7 @@ def train_role_switch(
         fine_tune_env_steps: Env steps of each fine-tuned role run; default a tenth of the budget's.
         detector_dataset: The detector's dataset, if not the role policies': a dataset folder or a
             recipe name (built at LeRobot's default place if missing), e.g. ``fetch_quest_large``, whose
-            320 train demos lift the detector from 93-98% to 100% of fetch_quest's held-out episodes.
+            320 train demos lift the detector from 93-98% to 97-100% of fetch_quest's held-out episodes.
     """
     from cogail_lerobot.gail.commands import parse_config
     from cogail_lerobot.gail.presets import expand_short_form
@@ -132,6 +133,8 @@ def train_role_switch(
     detector_root = (
         dataset.root if detector_dataset is None else _detector_dataset_root(detector_dataset, progress)
     )
+    if init is not None:  # parsed now so that a checkpoint of another type stops before any training
+        run_config("role_0", [f"policy.path={init}"])
     # An env that stages a given role (the handover) must play each run's own role only.
     env_has_roles = hasattr(first.env, "role")
     subsets = write_role_subsets(dataset, output_dir / "datasets", progress=progress)

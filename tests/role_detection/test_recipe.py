@@ -117,6 +117,11 @@ def test_recipe_refuses_a_warm_start_or_detector_dataset_that_is_not_there_befor
     argv += ["dataset=fetch_quest_tiny", f"dataset.root={root}"]
     assert commands.main([*argv, f"warm_start={tmp_path}"]) == 2
     assert "neither `shared`, `none` nor a checkpoint" in capsys.readouterr().err
+    other_type = tmp_path / "other_type"
+    other_type.mkdir()
+    (other_type / "config.json").write_text(json.dumps({"type": "ma_gail"}))
+    assert commands.main([*argv, f"warm_start={other_type}"]) == 2
+    assert "holds a 'ma_gail' policy but policy=cogail_alpha1" in capsys.readouterr().err
     assert commands.main([*argv, "detector_dataset=fetch_quest_huge"]) == 2
     assert "Unknown dataset recipe 'fetch_quest_huge'" in capsys.readouterr().err
     assert not (tmp_path / "run").exists()
