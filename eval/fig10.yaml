@@ -10,8 +10,8 @@ name: fig10
 kind: role_switch
 title: "Fig. 10: role switch vs upper bound vs fixed roles"
 caption: >
-  Success with the scripted human, partner_episodes episodes per strategy label (each strategy's role
-  from the held-out split), pooled over training seeds; error bars are 95% Wilson intervals over the
+  Success with the scripted human (50 episodes per strategy label at the small and medium budgets, 100
+  at paper; each strategy's role from the held-out split), pooled over training seeds; error bars are 95% Wilson intervals over the
   episodes, the table adds the 95% t-interval over seeds.
 env: fetch_quest
 partner: scripted
