@@ -4,7 +4,7 @@
 # detector. The robots play the scripted human (noise seeds the dataset never used), who reacts to the
 # robot; `partner: replay` replays the held-out demos instead, whose open-loop human caps any robot
 # near the scripted demonstrator's own 52%. From the medium budget on, the detector learns from
-# fetch_quest_large (4x the train demos, the same held-out split): on fetch_quest's 120 it misses 2-4
+# fetch_quest_large (4x the train demos, the same held-out split): on fetch_quest's 120 it misses 1-4
 # of the 60 held-out episodes.
 name: fig10
 kind: role_switch
@@ -22,7 +22,7 @@ budgets:
     budget: tiny
     dataset: fetch_quest_tiny
     seeds: 1
-    partner_episodes: 1
+    partner_episodes: 2
     train: {detector.epochs: 3, detector.device: cpu}
   small: {budget: small, dataset: fetch_quest, seeds: 2, partner_episodes: 50}
   medium:

@@ -210,6 +210,18 @@ def default_root(repo_id: str) -> Path:
     return (Path(home).expanduser() if home else constants.HF_LEROBOT_HOME) / repo_id
 
 
+def build_if_missing(
+    recipe: Recipe, root: str | Path, repo_id: str | None = None, progress: bool = True
+) -> Path:
+    """``root``, holding the recipe's dataset: built there first, saying so, when no dataset is there."""
+    root = Path(root).expanduser()
+    if not (root / "meta" / "info.json").is_file():
+        repo_id = repo_id or recipe.repo_id
+        print(f"Dataset {repo_id!r} not found at {root}: building it from recipe {recipe.name!r} first.")
+        build_dataset(recipe, root=root, repo_id=repo_id, progress=progress)
+    return root
+
+
 def build_dataset(
     recipe: Recipe,
     root: str | Path | None = None,

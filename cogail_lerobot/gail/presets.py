@@ -179,7 +179,7 @@ def expand_short_form(args: list[str]) -> list[str]:
         if warm_start is None:
             expanded += _flags(fields, prefix="policy.")
         else:
-            _check_checkpoint_type(warm_start, fields["type"], chosen["policy"])
+            check_checkpoint_type(warm_start, fields["type"], chosen["policy"])
     if env is not None:
         recipe_name = recipe_name or env.recipe
     if recipe_name is not None:
@@ -188,7 +188,7 @@ def expand_short_form(args: list[str]) -> list[str]:
     return expanded + explicit
 
 
-def _check_checkpoint_type(path: str, preset_type: str, preset: str) -> None:
+def check_checkpoint_type(path: str, preset_type: str, preset: str) -> None:
     """A ``policy.path`` checkpoint replaces the preset's policy fields (LeRobot takes the whole policy
     config from the checkpoint), so it must be a policy of the preset's type."""
     config = Path(path).expanduser() / "config.json"

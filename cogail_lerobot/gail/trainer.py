@@ -35,7 +35,7 @@ from lerobot.utils.random_utils import set_seed
 from torch import Tensor
 from tqdm.auto import tqdm
 
-from cogail_lerobot.data.recipes import build_dataset, default_root, load_recipe
+from cogail_lerobot.data.recipes import build_if_missing, default_root, load_recipe
 from cogail_lerobot.data.writer import load_metadata, load_split
 from cogail_lerobot.evaluation.replay import ReplayDemos, load_replay_demos, replay_evaluate
 from cogail_lerobot.gail.checkpoint import (
@@ -552,9 +552,7 @@ def prepare_dataset(cfg: GailTrainConfig) -> LeRobotDataset:
                 f"--root {root}`), or name a recipe with dataset_recipe=<name> so that `cogail train` builds "
                 "it."
             )
-        recipe = load_recipe(cfg.dataset_recipe)
-        print(f"Dataset {repo_id!r} not found at {root}: building it from recipe {recipe.name!r} first.")
-        build_dataset(recipe, root=root, repo_id=repo_id)
+        build_if_missing(load_recipe(cfg.dataset_recipe), root, repo_id)
     return LeRobotDataset(repo_id, root=root, video_backend=_VIDEO_BACKEND)
 
 

@@ -84,7 +84,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def reproduce(args: argparse.Namespace) -> Path:
     """Train what is missing, draw the figure, write the outputs; returns the results.json path."""
-    from cogail_lerobot.data.recipes import build_dataset, default_root, load_recipe
+    from cogail_lerobot.data.recipes import build_if_missing, default_root, load_recipe
     from cogail_lerobot.evaluation import harness
     from cogail_lerobot.reproduce.figures import KINDS
     from cogail_lerobot.reproduce.recipes import load_experiment
@@ -104,9 +104,7 @@ def reproduce(args: argparse.Namespace) -> Path:
     runs_dir = (args.runs_dir or output_dir.parent / "runs").resolve()
     recipe = load_recipe(budget.dataset)
     dataset_root = (args.dataset_root or default_root(recipe.repo_id)).expanduser().resolve()
-    if not (dataset_root / "meta" / "info.json").is_file():
-        print(f"Building the {recipe.name!r} dataset at {dataset_root} (once, for every run).")
-        build_dataset(recipe, root=dataset_root)
+    build_if_missing(recipe, dataset_root)
 
     runs = plan_runs(experiment, budget, seeds, runs_dir, dataset_root, recipe.repo_id)
     variants = len(experiment.variants)

@@ -21,11 +21,11 @@ import cogail_lerobot
 EXPERIMENTS_DIR = Path(cogail_lerobot.__file__).resolve().parents[1] / "eval"
 """The repository's experiment recipes; ``load_experiment`` resolves bare names against it."""
 BUDGET_NAMES = ("tiny", "small", "medium", "paper")
+"""tiny: seconds (tests); small: minutes; medium: about half an hour on a 2-core machine; paper."""
 REFERENCES = ("", "scripted_replay")
 """Reference lines a curves experiment can draw (``Experiment.reference``)."""
 PARTNERS = ("replay", "scripted")
 """Humans a role-switch experiment plays its robots with (``Experiment.partner``)."""
-"""tiny: seconds (tests); small: minutes; medium: about half an hour on a 2-core machine; paper."""
 
 
 @dataclass(frozen=True)
@@ -146,7 +146,7 @@ def load_experiment(name_or_path: str | Path) -> Experiment:
                 b["dataset"],
                 b["seeds"],
                 dict(b.get("train") or {}),
-                b.get("partner_episodes", 20),
+                b.get("partner_episodes", Budget.partner_episodes),
             )
             for name, b in budgets.items()
         },

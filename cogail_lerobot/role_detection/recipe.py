@@ -127,14 +127,12 @@ def train_role_switch(
         return parse_config(expand_short_form([*base, f"output_dir={output_dir / name}", *extra]))
 
     first = run_config(SHARED_RUN)
-    init = _warm_start_checkpoint(warm_start)
+    init = _warm_start_checkpoint(warm_start, policy)
     dataset = prepare_dataset(first)
     # Resolved (and built) before any training, so that a wrong name stops the recipe at once.
     detector_root = (
         dataset.root if detector_dataset is None else _detector_dataset_root(detector_dataset, progress)
     )
-    if init is not None:  # parsed now so that a checkpoint of another type stops before any training
-        run_config("role_0", [f"policy.path={init}"])
     # An env that stages a given role (the handover) must play each run's own role only.
     env_has_roles = hasattr(first.env, "role")
     subsets = write_role_subsets(dataset, output_dir / "datasets", progress=progress)
@@ -165,8 +163,11 @@ def train_role_switch(
     return RoleSwitchRun(output_dir, checkpoint, role_checkpoints, detector, init)
 
 
-def _warm_start_checkpoint(warm_start: str) -> Path | None:
-    """The checkpoint of ``warm_start=CKPT``, checked before anything is trained; None for the others."""
+def _warm_start_checkpoint(warm_start: str, policy: str) -> Path | None:
+    """The checkpoint of ``warm_start=CKPT``, checked to be one of ``policy``'s type before anything is
+    trained; None for the others."""
+    from cogail_lerobot.gail.presets import check_checkpoint_type, load_policy_preset
+
     if warm_start in (SHARED_RUN, "none"):
         return None
     path = Path(warm_start).expanduser()
@@ -175,22 +176,19 @@ def _warm_start_checkpoint(warm_start: str) -> Path | None:
             f"warm_start={warm_start} is neither `shared`, `none` nor a checkpoint (no config.json there); "
             "pass a pretrained_model folder, e.g. RUN/checkpoints/best/pretrained_model."
         )
+    check_checkpoint_type(warm_start, load_policy_preset(policy)["type"], policy)
     return path
 
 
 def _detector_dataset_root(name: str, progress: bool) -> Path:
     """A dataset folder as given, or a recipe's dataset at LeRobot's default place, built if missing."""
-    from cogail_lerobot.data.recipes import build_dataset, default_root, load_recipe
+    from cogail_lerobot.data.recipes import build_if_missing, default_root, load_recipe
 
     path = Path(name).expanduser()
     if (path / "meta" / "info.json").is_file():
         return path
     recipe = load_recipe(name)
-    root = default_root(recipe.repo_id)
-    if not (root / "meta" / "info.json").is_file():
-        print(f"Detector dataset {recipe.repo_id!r} not found at {root}: building it from recipe {name!r}.")
-        build_dataset(recipe, root=root, progress=progress)
-    return root
+    return build_if_missing(recipe, default_root(recipe.repo_id), progress=progress)
 
 
 def _fine_tune_steps(total_env_steps: int, steps_per_update: int) -> int:

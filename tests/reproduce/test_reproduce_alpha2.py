@@ -64,10 +64,11 @@ def test_tiny_fig10_compares_the_role_switch_with_upper_bound_and_fixed_roles(tm
     assert run["status"] == "finished" and run["command"].startswith("cogail train policy=cogail_role_switch")
     robots = results["numbers"]["alpha-2"]["robots"]
     assert set(robots) == {"role_switch", "upper_bound", "fixed_role_0", "fixed_role_1"}
-    # The scripted human plays the budget's partner_episodes (1) per strategy of the 4 held-out ones.
+    # The scripted human plays the budget's partner_episodes (2) per strategy of the 4 held-out ones:
+    # 8 episodes, where replaying the 4 held-out demos would give 4.
     assert all(
-        r["episodes"] == 4 and r["ci95"][0] <= r["success_rate"] <= r["ci95"][1] for r in robots.values()
+        r["episodes"] == 8 and r["ci95"][0] <= r["success_rate"] <= r["ci95"][1] for r in robots.values()
     )
     assert results["numbers"]["alpha-2"]["partner"] == "scripted"
-    assert results["recipe"]["budget"]["partner_episodes"] == 1
+    assert results["recipe"]["budget"]["partner_episodes"] == 2
     assert (out / "figure.png").read_bytes()[:4] == b"\x89PNG"
