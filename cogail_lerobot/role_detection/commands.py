@@ -9,14 +9,11 @@
                                 [fine_tune_env_steps=N] [detector_dataset=RECIPE|DIR]
                                 [detector.<field>=V] [role_switch.<field>=V]
                                 [any `cogail train` key=value ...]
-    cogail role-detector evaluate --policy.path=DIR --dataset.root=DIR [--split heldout] [--output_dir DIR]
-                                  [--switch_rule follow|commit] [--confidence P]
 
 ``train`` fits the detector on the train split and reports its held-out accuracy per prefix length (see
 ``role_detection.training``); ``assemble`` packs a detector and one policy per role into one
 ``cogail_role_switch`` checkpoint; ``recipe`` does everything from the dataset on (see
-``role_detection.recipe``); ``evaluate`` replays the held-out demos against the role switch, the upper bound
-told the true role and each fixed role, and writes ``role_switch_eval.json``.
+``role_detection.recipe``). The assembled robot is evaluated by ``cogail eval role-switch``.
 
 Bad input prints one line to stderr and exits with code 2.
 """
@@ -24,12 +21,10 @@ Bad input prints one line to stderr and exits with code 2.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 EXIT_BAD_INPUT = 2
-EVAL_FILE = "role_switch_eval.json"
 DETECTOR_FLAG = "--detector."
 RECIPE_KEYS = (
     "env",
@@ -46,7 +41,8 @@ RECIPE_KEYS = (
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="cogail role-detector",
-        description="alpha-2: train the role detector, assemble and evaluate the role-switching robot.",
+        description="alpha-2: train the role detector and assemble the role-switching robot "
+        "(`cogail eval role-switch` evaluates it).",
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog=(__doc__ or "").strip(),
     )
@@ -80,7 +76,8 @@ def _parser() -> argparse.ArgumentParser:
         help="one Co-GAIL checkpoint (pretrained_model folder) per role, in role order",
     )
     assemble.add_argument("--output_dir", type=Path, required=True, help="checkpoint folder to write")
-    _add_switch_arguments(assemble, "the config's")
+    assemble.add_argument("--switch_rule", choices=("follow", "commit"), help="default: the config's")
+    assemble.add_argument("--confidence", type=float, help="probability at which commit locks (the config's)")
 
     recipe = commands.add_parser(
         "recipe",
@@ -96,22 +93,7 @@ def _parser() -> argparse.ArgumentParser:
         "[any `cogail train` key=value, for both role runs].",
     )
     recipe.add_argument("args", nargs="*", metavar="key=value")
-
-    evaluate = commands.add_parser("evaluate", help="replay held-out demos: role switch vs upper bound")
-    evaluate.add_argument("--policy.path", dest="policy_path", type=Path, required=True)
-    evaluate.add_argument("--dataset.root", dest="dataset_root", type=Path, required=True)
-    evaluate.add_argument("--split", default="heldout", help="split to replay (default: heldout)")
-    evaluate.add_argument("--output_dir", type=Path, help=f"where to write {EVAL_FILE} (default: print only)")
-    evaluate.add_argument("--policy.device", dest="device", default="cpu")
-    _add_switch_arguments(evaluate, "the checkpoint's")
     return parser
-
-
-def _add_switch_arguments(parser: argparse.ArgumentParser, default_from: str) -> None:
-    parser.add_argument("--switch_rule", choices=("follow", "commit"), help=f"default: {default_from}")
-    parser.add_argument(
-        "--confidence", type=float, help=f"probability at which commit locks ({default_from})"
-    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -226,34 +208,4 @@ def run_recipe(pairs: list[str]) -> str:
     return f"cogail_role_switch checkpoint -> {run.checkpoint}{accuracy}{start}"
 
 
-def _evaluate(args: argparse.Namespace, detector_flags: list[str]) -> str:
-    from cogail_lerobot.role_detection.evaluate import evaluate_role_switch
-
-    if not (args.policy_path / "config.json").is_file():
-        raise FileNotFoundError(f"{args.policy_path} is not a checkpoint (no config.json).")
-    report = evaluate_role_switch(
-        args.policy_path,
-        args.dataset_root,
-        split=args.split,
-        switch_rule=args.switch_rule,
-        confidence=args.confidence,
-        device=args.device,
-    )
-    fixed = ", ".join(f"fixed role {r} {s['success_rate']:.3f}" for r, s in report["fixed_role"].items())
-    line = (
-        f"replay success over {report['num_episodes']} episodes: role switch "
-        f"{report['role_switch']['success_rate']:.3f}, "
-        f"upper bound {report['upper_bound']['success_rate']:.3f}, "
-        f"{fixed}; detector accuracy {report['detector']['accuracy']:.3f}"
-    )
-    if args.output_dir is not None:
-        args.output_dir.mkdir(parents=True, exist_ok=True)
-        path = args.output_dir / EVAL_FILE
-        partial = path.with_suffix(".json.partial")
-        partial.write_text(json.dumps(report, indent=2) + "\n")
-        partial.replace(path)
-        line += f" -> {path}"
-    return line
-
-
-COMMANDS = {"train": _train, "assemble": _assemble, "recipe": _recipe, "evaluate": _evaluate}
+COMMANDS = {"train": _train, "assemble": _assemble, "recipe": _recipe}

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 
@@ -13,7 +11,6 @@ from cogail_lerobot.evaluation.interactive import play
 from cogail_lerobot.evaluation.partners import ScriptedPartner
 from cogail_lerobot.evaluation.replay import ReplayResult, load_replay_demos, replay_evaluate
 from cogail_lerobot.policies.cogail_role_switch.modeling_cogail_role_switch import CogailRoleSwitchPolicy
-from cogail_lerobot.role_detection import commands
 from cogail_lerobot.role_detection.evaluate import (
     RoleSwitchReplay,
     evaluate_role_switch,
@@ -104,17 +101,6 @@ def test_evaluate_with_the_scripted_human_reads_each_strategys_role_from_the_spl
     assert report["upper_bound"]["num_episodes"] == report["num_episodes"] == 2 * len(role_of)
     with pytest.raises(ValueError, match="partner must be one of"):
         evaluate_role_switch(run / "pretrained_model", root, partner="bc")
-
-
-def test_evaluate_command_writes_the_report(tiny_recipe, tmp_path, capsys):
-    run, root = tiny_recipe
-    argv = ["evaluate", f"--policy.path={run / 'pretrained_model'}", f"--dataset.root={root}"]
-    assert commands.main([*argv, f"--output_dir={tmp_path}"]) == 0
-    assert "role switch" in capsys.readouterr().out
-    report = json.loads((tmp_path / "role_switch_eval.json").read_text())
-    assert report["switch_rule"] == "follow"
-    assert commands.main([*argv, "--split", "nope"]) == 2
-    assert "no episodes in split 'nope'" in capsys.readouterr().err
 
 
 def test_summary_tracks_the_acting_role_against_the_true_one():

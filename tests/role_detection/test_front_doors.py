@@ -53,6 +53,8 @@ def test_eval_role_switch_writes_every_robot_with_wilson_intervals_and_a_plot(tr
     assert (out / "role_switch_success.png").read_bytes()[:4] == b"\x89PNG"
     report = (out / "report.md").read_text()
     assert "![role_switch_success.png](role_switch_success.png)" in report and "| upper bound |" in report
+    assert protocols.main([*argv, "--split", "nope", "--output_dir", str(run.parent / "nope")]) == 2
+    assert "no episodes in split 'nope'" in capsys.readouterr().err
 
 
 def test_eval_role_switch_with_the_scripted_human_plays_episodes_per_strategy(trained_role_switch, capsys):

@@ -28,7 +28,7 @@ class CogailRoleSwitchConfig(PreTrainedConfig):
     - "commit": act like "follow" until the most likely role's probability reaches ``confidence``, then
       keep that role for the rest of the episode.
 
-    Measured by replaying the 60 held-out Fetch-Quest demos (``cogail role-detector evaluate``; share of
+    Measured by replaying the 60 held-out Fetch-Quest demos (``cogail eval role-switch``; share of
     episodes that end in the true role, share of steps played in it). With the default detector, which
     reads the human's actions only, "follow" was never worse: 93% / 91% for both rules with one detector
     seed, 98% / 95% against 93% / 91% ("commit" at 0.9) and 97% / 94% (at 0.99) with another, since an
