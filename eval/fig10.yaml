@@ -10,9 +10,9 @@ name: fig10
 kind: role_switch
 title: "Fig. 10: role switch vs upper bound vs fixed roles"
 caption: >
-  Success with the scripted human (50 episodes per strategy label at the small and medium budgets, 100
-  at paper; each strategy's role from the held-out split), pooled over training seeds; error bars are 95% Wilson intervals over the
-  episodes, the table adds the 95% t-interval over seeds.
+  Success with the scripted human (the budget's partner_episodes per strategy label, each strategy's
+  role from the held-out split), pooled over training seeds; error bars are 95% Wilson intervals over
+  the episodes, the table adds the 95% t-interval over seeds.
 env: fetch_quest
 partner: scripted
 variants:

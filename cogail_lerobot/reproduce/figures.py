@@ -278,10 +278,13 @@ def role_switch(experiment: Experiment, runs: Sequence[Run], dataset_root: Path)
         lines += [f"{variant.label}:", "", *robot_table(numbers[variant.label]["robots"])]
     # One panel: the recipes compare the robots of one variant.
     label = experiment.variants[0].label
-    who = "held-out replay" if experiment.partner == "replay" else "scripted human"
+    if experiment.partner == "replay":
+        who = "held-out replay"
+    else:
+        who = f"scripted human, {runs[0].budget.partner_episodes} episodes per strategy label"
     title = f"{experiment.title}: {label}, {who}"
     files = {FIGURE_FILE: lambda path: plot_robots(numbers[label]["robots"], title, path)}
-    return Figure(files, numbers, lines)
+    return Figure(files, numbers, [f"Partner: {who}.", "", *lines])
 
 
 KINDS: dict[str, Callable[[Experiment, Sequence[Run], Path], Figure]] = {

@@ -176,7 +176,7 @@ def _warm_start_checkpoint(warm_start: str, policy: str) -> Path | None:
             f"warm_start={warm_start} is neither `shared`, `none` nor a checkpoint (no config.json there); "
             "pass a pretrained_model folder, e.g. RUN/checkpoints/best/pretrained_model."
         )
-    check_checkpoint_type(warm_start, load_policy_preset(policy)["type"], policy)
+    check_checkpoint_type(str(path), load_policy_preset(policy)["type"], policy)
     return path
 
 
