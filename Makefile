@@ -29,6 +29,7 @@ bench: install
 	$(BIN)/python benchmarks/fetch_env.py
 	$(BIN)/python benchmarks/dataset_build.py
 	$(BIN)/python benchmarks/train_fetch.py
+	$(BIN)/python benchmarks/minibatch_steps.py
 
 clean:
 	rm -rf $(VENV) outputs
