@@ -25,11 +25,11 @@ from collections.abc import Callable
 from pathlib import Path
 
 import torch
+from lerobot.policies.factory import make_policy
 
 from cogail_lerobot.gail.commands import parse_config
-from cogail_lerobot.gail.discriminator import Discriminator
 from cogail_lerobot.gail.expert import ExpertData, load_expert_data
-from cogail_lerobot.gail.trainer import LossFunctions, _build_optimizer, prepare_dataset
+from cogail_lerobot.gail.trainer import LossFunctions, build_discriminator_and_optimizers, prepare_dataset
 
 PAPER_UPDATES = 1000
 PARTS = ("forward", "zero_grad", "backward", "clip", "optimizer")
@@ -102,8 +102,6 @@ def main() -> None:
         )
         torch.set_num_threads(cfg.torch_threads)
         torch.manual_seed(0)
-        from lerobot.policies.factory import make_policy
-
         dataset = prepare_dataset(cfg)
         policy = make_policy(cfg.policy, ds_meta=dataset.meta)
         expert = load_expert_data(
@@ -134,10 +132,10 @@ def main() -> None:
             "advantages": torch.randn(size),
         }
     ppo_expert = expert_batch(cfg.batch_size)
-    optimizer = _build_optimizer(cfg.optimizer, policy.get_optim_params())
+    disc, optimizers = build_discriminator_and_optimizers(cfg, policy)
     ppo_ms = time_steps(
         lambda: losses.ppo(policy, mb, ppo_expert, cfg)[0],
-        optimizer,
+        optimizers["policy"],
         list(policy.parameters()),
         cfg.optimizer.grad_clip_norm,
         args.steps,
@@ -146,20 +144,13 @@ def main() -> None:
     report["ppo"] = summary(ppo_ms, cfg.ppo_epochs * cfg.num_minibatches)
 
     # Discriminator: paired expert / policy minibatches with the gradient penalty.
-    disc = Discriminator(
-        policy.config.history * policy.config.state_dim,
-        policy.config.action_dim,
-        cfg.disc_hidden,
-        cfg.disc_loss,
-    )
-    disc_optimizer = torch.optim.Adam(disc.parameters(), lr=cfg.disc_lr, fused=True)
     real, fake = expert_batch(cfg.batch_size), expert_batch(cfg.batch_size)
     alpha = torch.rand(cfg.batch_size, 1)
     disc_ms = time_steps(
         lambda: losses.discriminator(
             disc, real.obs, real.actions, fake.obs, fake.actions, cfg.grad_penalty, alpha
         )[0],
-        disc_optimizer,
+        optimizers["discriminator"],
         list(disc.parameters()),
         None,
         args.steps,

@@ -387,13 +387,7 @@ def _train(cfg: GailTrainConfig) -> TrainResult:
     seed = cfg.seed if cfg.seed is not None else int(np.random.SeedSequence().entropy % 2**63)
     generator = torch.Generator().manual_seed(seed)
     rng = np.random.default_rng(seed)
-    disc = Discriminator(
-        history * policy.config.state_dim, policy.config.action_dim, cfg.disc_hidden, cfg.disc_loss
-    )
-    optimizers = {
-        "policy": _build_optimizer(cfg.optimizer, policy.get_optim_params()),
-        "discriminator": torch.optim.Adam(disc.to(device).parameters(), lr=cfg.disc_lr, fused=True),
-    }
+    disc, optimizers = build_discriminator_and_optimizers(cfg, policy)
     scaler = ReturnScaler(cfg.num_envs, cfg.gamma)
 
     with open_simulator(env, cfg.env, cfg.num_envs, seed) as sim:
@@ -617,6 +611,20 @@ def _checkpoint(cfg, state: TrainState, preprocessor, postprocessor, seconds) ->
     path = save_training_checkpoint(cfg, state, preprocessor, postprocessor)
     seconds["checkpoint"] += time.perf_counter() - clock
     return path
+
+
+def build_discriminator_and_optimizers(
+    cfg: GailTrainConfig, policy: CogailPolicy
+) -> tuple[Discriminator, dict[str, torch.optim.Optimizer]]:
+    """The discriminator on the policy's device, and the ``policy`` and ``discriminator`` optimisers."""
+    config = policy.config
+    disc = Discriminator(config.history * config.state_dim, config.action_dim, cfg.disc_hidden, cfg.disc_loss)
+    disc.to(policy.model.log_std.device)
+    optimizers = {
+        "policy": _build_optimizer(cfg.optimizer, policy.get_optim_params()),
+        "discriminator": torch.optim.Adam(disc.parameters(), lr=cfg.disc_lr, fused=True),
+    }
+    return disc, optimizers
 
 
 def _build_optimizer(optimizer_cfg: OptimizerConfig, params) -> torch.optim.Optimizer:
