@@ -25,6 +25,9 @@ from cogail_lerobot.gail.simulators import training_env
 GAIL_POLICY_TYPES = ("cogail", "cogail_alpha1", "ma_gail", "cogail_bc")
 """Policy types this trainer knows; ``cogail_bc`` stops after the behaviour-cloning phase."""
 
+Z_PRIORS = ("stratified", "expert")
+"""Where self-play codes come from (``GailTrainConfig.z_prior``)."""
+
 COMPILE_MIN_UPDATES = 100
 """Runs this long compile their losses by default: at ~1 s per update, the ~20 s compile pays back."""
 
@@ -59,10 +62,13 @@ class GailTrainConfig(TrainPipelineConfig):
         steps_per_update: Environment steps collected per update (the original's 6000).
         total_env_steps: Environment steps of the whole run (6M in the original); it sets the number of
             updates, ``steps = total_env_steps // steps_per_update``.
-        bc_epochs: Epochs of behaviour cloning (policy mean, z ~ U(-1, 1), to the expert joint action)
-            before the first update. 0 skips it: a run warm-started (``--policy.path``) from a GAIL
-            checkpoint keeps that checkpoint's z-conditioned behaviour, which random-z cloning washes out
-            (a self-play success of 0.99 fell to 0 after 30 epochs).
+        z_prior: Where each self-play episode's code z comes from. "stratified": the original's 5x5
+            grid of jittered pivots over [-1, 1]^2. "expert": ψ's code of a random expert sample (ψ as it
+            is then), the codes the robot is given when ψ reads a partner at evaluation.
+        bc_epochs: Epochs of behaviour cloning (policy mean to the expert joint action, for the codes
+            the policy's ``bc_code`` names) before the first update. 0 skips it: a run warm-started
+            (``--policy.path``) from a GAIL checkpoint keeps that checkpoint's z-conditioned behaviour,
+            which random-z cloning washes out (a self-play success of 0.99 fell to 0 after 30 epochs).
         disc_epochs: Discriminator epochs per update.
         disc_warmup_epochs: Discriminator epochs in each of the first ``disc_warmup_updates`` updates.
         disc_warmup_updates: Updates that use ``disc_warmup_epochs``.
@@ -103,6 +109,7 @@ class GailTrainConfig(TrainPipelineConfig):
     num_envs: int = 20
     steps_per_update: int = 6000
     total_env_steps: int = 6_000_000
+    z_prior: str = "stratified"
 
     # Behaviour-cloning warm start.
     bc_epochs: int = 30
@@ -166,6 +173,13 @@ class GailTrainConfig(TrainPipelineConfig):
                 "use lerobot-train for other policies."
             )
         training_env(self.env)  # an env type the trainer cannot simulate stops here
+        if self.z_prior not in Z_PRIORS:
+            raise ValueError(f"`z_prior` must be one of {Z_PRIORS}, got {self.z_prior!r}.")
+        if self.z_prior == "expert" and not getattr(self.policy, "latent_dim", 0):
+            raise ValueError(
+                f"z_prior='expert' draws ψ's codes, but the {self.policy.type} policy has no strategy code "
+                "(latent_dim 0); use z_prior=stratified."
+            )
         if self.compile_losses and cpp_compiler() is None:
             raise ValueError(
                 "compile_losses=true needs a C++ compiler for torch.compile, and none was found (set $CXX or "

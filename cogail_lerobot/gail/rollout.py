@@ -52,6 +52,26 @@ class StratifiedPrior:
         return (pivots + noise).astype(np.float32)
 
 
+class ExpertCodePrior:
+    """z for new episodes: ψ's codes of random expert samples, with ψ as it is when the episode starts.
+
+    At evaluation the robot acts on the codes ψ infers from its partner, which alpha-1's classifier
+    gathers into one cluster per strategy; the stratified prior spends most episodes on codes between the
+    clusters, which no partner ever produces. Drawing the rollouts' codes where ψ puts the demonstrations
+    trains the co-policy on the codes it will be given.
+    """
+
+    def __init__(self, psi: torch.nn.Module, obs: Tensor, human_actions: Tensor, rng: np.random.Generator):
+        self.psi, self.obs, self.human_actions, self.rng = psi, obs, human_actions, rng
+        self.next_pivot = 0  # no place to keep: each draw is independent
+
+    @torch.no_grad()
+    def sample(self, n: int) -> np.ndarray:
+        """(n, latent_dim) codes of n expert samples drawn uniformly."""
+        rows = torch.from_numpy(self.rng.integers(len(self.obs), size=n))
+        return self.psi(self.obs[rows], self.human_actions[rows]).cpu().numpy().astype(np.float32)
+
+
 @dataclass
 class StreamStep:
     """What one step of all streams reports (arrays over the N streams)."""
@@ -68,13 +88,25 @@ class StreamStep:
 class EpisodeStreams:
     """N self-play episodes of ``sim`` advancing together; a finished one restarts with a fresh z."""
 
-    def __init__(self, sim: Simulator, history: int, latent_dim: int, rng: np.random.Generator):
+    def __init__(
+        self,
+        sim: Simulator,
+        history: int,
+        latent_dim: int,
+        rng: np.random.Generator,
+        prior: StratifiedPrior | ExpertCodePrior | None = None,
+    ):
+        """``prior`` draws each new episode's z; None is the original's ``StratifiedPrior``."""
         self.sim = sim
         states = sim.reset()
         self.history = StateHistory(sim.num_envs, history, states.shape[1])
-        self.prior = StratifiedPrior(latent_dim, rng)
+        self.prior = prior if prior is not None else StratifiedPrior(latent_dim, rng)
         self.history.reset(states)
         self.z = self.prior.sample(sim.num_envs)
+
+    def redraw_codes(self) -> None:
+        """New codes for the episodes in flight (after a warm start has changed what the prior draws)."""
+        self.z[...] = self.prior.sample(self.sim.num_envs)
 
     @property
     def obs(self) -> np.ndarray:

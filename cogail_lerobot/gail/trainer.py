@@ -1,6 +1,6 @@
 """Co-GAIL's adversarial training loop, one phase per function, in the order the original runs them.
 
-    BC warm start (z ~ U(-1, 1))
+    BC warm start (z ~ U(-1, 1), or ψ's codes of the demonstrations)
     for each update:
         rollout        N self-play episodes in the batched simulator, z fixed per episode
         discriminator  BCE or least squares + gradient penalty, expert vs. rollout (history, joint action)
@@ -50,7 +50,7 @@ from cogail_lerobot.gail.discriminator import Discriminator, discriminator_loss
 from cogail_lerobot.gail.expert import ExpertData, check_dataset_features, load_expert_data
 from cogail_lerobot.gail.losses import strategy_classifier_loss, strategy_reconstruction_loss, warm_start_loss
 from cogail_lerobot.gail.normalizer import ReturnScaler
-from cogail_lerobot.gail.rollout import EpisodeStreams, Rollout
+from cogail_lerobot.gail.rollout import EpisodeStreams, ExpertCodePrior, Rollout
 from cogail_lerobot.gail.simulators import open_simulator, training_env
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
 
@@ -92,15 +92,18 @@ def bc_warm_start(
 ) -> float:
     """Behaviour cloning on the expert data; returns the last epoch's mean loss.
 
-    GAIL types use the original's warm start (MSE of the mean for random z); ``cogail_bc``, which is
-    trained by nothing else, uses its whole offline objective (``policy.offline_losses``).
+    GAIL types with ``bc_code="prior"`` use the original's warm start (MSE of the mean for random z).
+    Otherwise the whole offline objective (``policy.offline_losses``) is cloned: ``cogail_bc``'s, which
+    is trained by nothing else, or the cloning with ψ's codes of ``bc_code="psi"``, whose codes only mean
+    a strategy when L_a and alpha-1's classifier shape ψ at the same time.
     """
+    original = policy.config.uses_gail and policy.config.bc_code == "prior"
     mean_loss = float("nan")
     for _ in range(epochs):
         losses = []
         for idx in _shuffled_batches(len(expert), batch_size, generator):
             batch = expert[idx]
-            if policy.config.uses_gail:
+            if original:
                 loss = warm_start_loss(policy, batch.obs, batch.actions, generator)
             else:
                 loss = policy.offline_losses(batch.obs, batch.actions, batch.labels, generator)[0]
@@ -391,7 +394,9 @@ def _train(cfg: GailTrainConfig) -> TrainResult:
     scaler = ReturnScaler(cfg.num_envs, cfg.gamma)
 
     with open_simulator(env, cfg.env, cfg.num_envs, seed) as sim:
-        streams = EpisodeStreams(sim, history, policy.config.latent_dim, rng)
+        streams = EpisodeStreams(
+            sim, history, policy.config.latent_dim, rng, _code_prior(cfg, policy, expert, rng)
+        )
         state = TrainState(policy, disc, optimizers, streams, scaler, generator, rng)
         if cfg.resume:
             load_training_checkpoint(cfg.checkpoint_path, state)
@@ -406,6 +411,8 @@ def _train(cfg: GailTrainConfig) -> TrainResult:
                 )
                 seconds["bc"] += time.perf_counter() - clock
                 logger.info("Behaviour cloning: %d epochs, final loss %.4f", cfg.bc_epochs, loss)
+                if cfg.z_prior == "expert":
+                    streams.redraw_codes()  # the first episodes' codes came from ψ before cloning
             else:
                 logger.info("Behaviour cloning skipped (bc_epochs=0)")
 
@@ -575,6 +582,17 @@ def _dataset_split(dataset: LeRobotDataset, role: int | None) -> dict[str, list[
     if not split.get("train"):
         raise ValueError(f"{where} has no episodes in its train split.")
     return split
+
+
+def _code_prior(
+    cfg: GailTrainConfig, policy: CogailPolicy, expert: ExpertData, rng: np.random.Generator
+) -> ExpertCodePrior | None:
+    """The ``z_prior`` of the run; None for the streams' default, the original's stratified grid."""
+    if cfg.z_prior != "expert":
+        return None
+    return ExpertCodePrior(
+        policy.model.psi, expert.obs, expert.actions[:, : policy.config.human_action_dim], rng
+    )
 
 
 def _spread(episodes: list[int], count: int) -> list[int]:

@@ -15,10 +15,10 @@ from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim
 from cogail_lerobot.gail.discriminator import Discriminator, discriminator_loss
 from cogail_lerobot.gail.expert import load_expert_data
 from cogail_lerobot.gail.normalizer import ReturnScaler, RunningMeanStd
-from cogail_lerobot.gail.rollout import EpisodeStreams, Rollout, StratifiedPrior
+from cogail_lerobot.gail.rollout import EpisodeStreams, ExpertCodePrior, Rollout, StratifiedPrior
 from cogail_lerobot.gail.trainer import compute_advantages
 from cogail_lerobot.policies.cogail.configuration_cogail import CogailConfig
-from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
+from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy, ConcatMLP
 
 
 def test_prior_visits_every_grid_pivot_once_per_cycle_with_bounded_jitter():
@@ -173,3 +173,31 @@ def test_expert_histories_equal_lerobot_windows_read_by_the_policy(make_tiny_dat
     torch.testing.assert_close(expert.actions, batch[ACTION])
     torch.testing.assert_close(expert.labels, batch["strategy_label"].reshape(-1))
     assert expert.obs[0, :-STATE_DIM].abs().sum() == 0  # first frame: only itself, zero-padded before
+
+
+def test_expert_code_prior_draws_psis_codes_of_expert_samples():
+    psi = ConcatMLP(6, (8,), 2, torch.nn.ReLU, out_activation=torch.nn.Tanh)
+    obs, human = torch.rand(50, 4), torch.rand(50, 2)
+    prior = ExpertCodePrior(psi, obs, human, np.random.default_rng(0))
+    codes = prior.sample(7)
+    rows = np.random.default_rng(0).integers(50, size=7)
+    with torch.no_grad():
+        expected = psi(obs[rows], human[rows]).numpy()
+    np.testing.assert_allclose(codes, expected, rtol=1e-6)
+    with torch.no_grad():
+        psi.net[-2].bias += 1.0  # ψ moves on during training, and so do the codes it gives new episodes
+    assert not np.allclose(ExpertCodePrior(psi, obs, human, np.random.default_rng(0)).sample(7), codes)
+
+
+def test_streams_with_the_expert_prior_start_and_restart_episodes_on_its_codes():
+    class Fixed:
+        next_pivot = 0
+
+        def sample(self, n):
+            return np.full((n, 2), 0.25, dtype=np.float32)
+
+    streams = EpisodeStreams(FetchQuestSim(3), 4, 2, np.random.default_rng(0), prior=Fixed())
+    assert (streams.z == 0.25).all()
+    streams.z[...] = 0.0
+    streams.redraw_codes()
+    assert (streams.z == 0.25).all()

@@ -198,3 +198,16 @@ def test_warm_start_from_a_checkpoint_with_a_preset_begins_from_its_weights(tiny
 
     mismatched = tiny_args(f"policy.path={checkpoint}", policy="ma_gail", out="wrong")
     assert commands.main(mismatched) == commands.EXIT_BAD_INPUT
+
+
+def test_psi_code_cloning_and_the_expert_prior_train_and_save_their_settings(tiny_args, tmp_path):
+    args = tiny_args("policy.bc_code=psi", "z_prior=expert", policy="cogail_alpha1", out="psi")
+    assert commands.main(args) == 0
+    model = tmp_path / "psi" / "checkpoints" / "last" / "pretrained_model"
+    assert json.loads((model / "config.json").read_text())["bc_code"] == "psi"
+    assert json.loads((model / "train_config.json").read_text())["z_prior"] == "expert"
+
+
+def test_the_expert_prior_without_a_code_is_refused(tiny_args, tmp_path, capsys):
+    assert commands.main(tiny_args("z_prior=expert", policy="ma_gail")) == commands.EXIT_BAD_INPUT
+    assert "z_prior='expert'" in capsys.readouterr().err

@@ -159,3 +159,28 @@ def test_make_policy_checks_n_strategies_against_the_dataset(make_tiny_dataset):
         make_policy(CogailAlpha1Config(device="cpu", n_strategies=3), ds_meta=meta)
     policy = make_policy(CogailAlpha1Config(device="cpu"), ds_meta=meta)
     assert isinstance(policy, CogailAlpha1Policy) and policy.config.state_dim == 10
+
+
+def test_psi_code_cloning_conditions_the_clone_on_psis_codes_and_trains_psi_through_it():
+    policy = make_policy_here(bc_code="psi", lambda_a=0.0, lambda_classifier=0.0)
+    batch = window_batch()
+    obs, actions = policy.history_from_batch(batch), batch[ACTION]
+    loss, info = policy.offline_losses(obs, actions, batch[STRATEGY_LABEL])
+    codes = policy.model.psi(obs, actions[:, :2])
+    assert info["bc_loss"] == pytest.approx(F.mse_loss(policy.model.actor(obs, codes), actions).item())
+    loss.backward()  # the only term is the clone, so ψ learns from the clone alone
+    assert policy.model.psi.net[0].weight.grad.abs().sum() > 0
+
+
+def test_prior_code_cloning_does_not_read_psi():
+    policy = make_policy_here(lambda_a=0.0, lambda_classifier=0.0)
+    batch = window_batch()
+    policy.offline_losses(policy.history_from_batch(batch), batch[ACTION])[0].backward()
+    assert policy.model.psi.net[0].weight.grad is None
+
+
+def test_psi_code_cloning_needs_a_code():
+    with pytest.raises(ValueError, match="bc_code='psi'.*latent_dim"):
+        CogailConfig(device="cpu", latent_dim=0, bc_code="psi")
+    with pytest.raises(ValueError, match="bc_code"):
+        CogailConfig(device="cpu", bc_code="random")

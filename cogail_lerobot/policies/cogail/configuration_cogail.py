@@ -12,6 +12,7 @@ OBS_HUMAN_ACTION = OBS_PREFIX + "human_action"
 """Key of the partner's current action (B, A_H) that ``z_mode="infer"`` reads in ``select_action``."""
 
 Z_MODES = ("prior", "infer")
+BC_CODES = ("prior", "psi")
 
 
 @PreTrainedConfig.register_subclass("cogail")
@@ -44,7 +45,11 @@ class CogailConfig(PreTrainedConfig):
         critic_hidden: Hidden sizes of the critic MLP (Tanh), input K*S + latent_dim.
         psi_hidden: Width of ψ's two hidden ReLU layers; ψ's input is K*S + A_H, its output tanh-squashed.
         log_std_init: Initial value of the state-independent log standard deviation.
-        bc_weight: Weight of the behaviour-cloning MSE between the mean (random z) and the expert action.
+        bc_weight: Weight of the behaviour-cloning MSE between the mean and the expert action.
+        bc_code: The code behaviour cloning conditions the mean on. "prior": z ~ U(-1, 1), independent of
+            the demonstration (the original's warm start): z then carries nothing and the clone averages
+            the strategies. "psi": z = ψ(history, expert human action), so the clone learns which code
+            plays which strategy and ψ learns codes that tell the strategies apart.
         lambda_z: Weight of L_z, the strategy reconstruction loss on rollouts (used by the GAIL trainer).
         lambda_a: Weight of L_a, the human behaviour reconstruction loss on expert samples.
         optimizer_lr: Adam learning rate of the optimiser preset (lerobot-train and the GAIL trainer).
@@ -73,6 +78,7 @@ class CogailConfig(PreTrainedConfig):
 
     # Losses.
     bc_weight: float = 1.0
+    bc_code: str = "prior"
     lambda_z: float = 0.1
     lambda_a: float = 0.1
 
@@ -91,6 +97,10 @@ class CogailConfig(PreTrainedConfig):
             raise ValueError(f"`latent_dim` must be >= 0, got {self.latent_dim}.")
         if self.z_mode not in Z_MODES:
             raise ValueError(f"`z_mode` must be one of {Z_MODES}, got {self.z_mode!r}.")
+        if self.bc_code not in BC_CODES:
+            raise ValueError(f"`bc_code` must be one of {BC_CODES}, got {self.bc_code!r}.")
+        if self.bc_code == "psi" and not self.latent_dim:
+            raise ValueError("`bc_code='psi'` clones with ψ's codes, which needs `latent_dim` >= 1.")
         sizes = {"actor_hidden": self.actor_hidden, "critic_hidden": self.critic_hidden}
         for name, hidden in sizes.items():
             if not hidden or min(hidden) < 1:

@@ -202,14 +202,38 @@ class CogailPolicy(PreTrainedPolicy):
         """(weight, unweighted value) of each offline term, by the name it is logged under.
 
         A term whose weight is 0 is left out: it would train nothing, so its value would mean nothing.
+        ψ's codes of the expert samples are computed once and shared by the terms that read them.
         """
         terms = {}
+        codes = self._expert_codes(obs, actions) if self._reads_expert_codes else None
         if self.config.bc_weight:
-            z = uniform_codes(obs.shape[0], self.config.latent_dim, obs, generator)
+            if self.config.bc_code == "psi":
+                z = codes
+            else:
+                z = uniform_codes(obs.shape[0], self.config.latent_dim, obs, generator)
             terms["bc_loss"] = (self.config.bc_weight, F.mse_loss(self.model.actor(obs, z), actions))
         if self.model.psi is not None and self.config.lambda_a:
-            terms["la_loss"] = (self.config.lambda_a, self.model.human_reconstruction_error(obs, actions))
-        return terms
+            terms["la_loss"] = (
+                self.config.lambda_a,
+                self.model.human_reconstruction_error(obs, actions, codes),
+            )
+        return terms | self._code_terms(codes, labels, obs.shape[0])
+
+    @property
+    def _reads_expert_codes(self) -> bool:
+        """Whether an offline term reads ψ's codes of the expert samples."""
+        config = self.config
+        clones_with_codes = config.bc_weight and config.bc_code == "psi"
+        return self.model.psi is not None and bool(clones_with_codes or config.lambda_a)
+
+    def _expert_codes(self, obs: Tensor, actions: Tensor) -> Tensor:
+        return self.model.psi(obs, actions[:, : self.config.human_action_dim])
+
+    def _code_terms(
+        self, codes: Tensor | None, labels: Tensor | None, batch_size: int
+    ) -> dict[str, tuple[float, Tensor]]:
+        """Further terms on ψ's expert codes (alpha-1's classifier); none for Co-GAIL."""
+        return {}
 
 
 def uniform_codes(n: int, dim: int, like: Tensor, generator: torch.Generator | None = None) -> Tensor:

@@ -8,7 +8,6 @@ codes that separate the strategies. The labels come from the dataset only: no ne
 from __future__ import annotations
 
 import numpy as np
-import torch
 import torch.nn.functional as F  # noqa: N812
 from torch import Tensor, nn
 
@@ -39,19 +38,22 @@ class CogailAlpha1Policy(CogailPolicy):
     def _build_model(self) -> CogailAlpha1Model:
         return CogailAlpha1Model(self.config)
 
-    def _loss_terms(
-        self, obs: Tensor, actions: Tensor, labels: Tensor | None, generator: torch.Generator | None
+    @property
+    def _reads_expert_codes(self) -> bool:
+        return bool(self.config.lambda_classifier) or super()._reads_expert_codes
+
+    def _code_terms(
+        self, codes: Tensor | None, labels: Tensor | None, batch_size: int
     ) -> dict[str, tuple[float, Tensor]]:
-        terms = super()._loss_terms(obs, actions, labels, generator)
         if not self.config.lambda_classifier:
-            return terms
-        targets = self._strategy_targets(labels, obs.shape[0])
-        codes = self.model.psi(obs, actions[:, : self.config.human_action_dim])
-        terms["classifier_loss"] = (
-            self.config.lambda_classifier,
-            F.cross_entropy(self.model.classifier(codes), targets),
-        )
-        return terms
+            return {}
+        targets = self._strategy_targets(labels, batch_size)
+        return {
+            "classifier_loss": (
+                self.config.lambda_classifier,
+                F.cross_entropy(self.model.classifier(codes), targets),
+            )
+        }
 
     def _strategy_targets(self, labels: Tensor | None, batch_size: int) -> Tensor:
         if labels is None:
