@@ -23,8 +23,19 @@ from cogail_lerobot.envs.fetch_quest.layout import MAX_STEPS, STATE_DIM
 from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim, StateHistory
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
 
-TIMEOUT = "timeout"
-"""Failure cause of an episode that reached the step cap (the only way to fail in 2D-Fetch-Quest)."""
+# Why an episode that reached the step cap (the only way to fail in 2D-Fetch-Quest) failed, the first
+# that applies. A scripted partner waits for the robot, so each names what the robot left undone.
+PARTNER_NO_DIAMOND = "partner_never_held_a_diamond"
+"""The human never got into its pocket: the robot never stood on the button that opens its door."""
+ROBOT_NO_DIAMOND = "robot_never_held_a_diamond"
+"""The human fetched its diamond, the robot never got its own."""
+SAME_DIAMOND = "both_held_the_same_diamond"
+"""Both agents ended on one diamond (each takes over a diamond it passes): they got in each other's way."""
+WRONG_DIAMOND = "robot_held_the_partners_diamond"
+"""The robot fetched the diamond the partner's strategy gives the partner."""
+NOT_AT_FLAGS = "time_ran_out_after_both_diamonds"
+"""Both diamonds were held, but the agents did not meet at opposite flags before the cap."""
+FAILURE_CAUSES = (PARTNER_NO_DIAMOND, ROBOT_NO_DIAMOND, SAME_DIAMOND, WRONG_DIAMOND, NOT_AT_FLAGS)
 HUMAN, ROBOT = 0, 1
 # States hold positions / 10, so "within 0.15 cells" is 0.015 in state units.
 _PICK_STATE = 0.015
@@ -49,9 +60,11 @@ class InteractiveResult:
     lengths: np.ndarray
     """(E,) steps played."""
     failures: np.ndarray
-    """(E,) str: "" for a success, else the cause (``TIMEOUT``)."""
+    """(E,) str: "" for a success, else the cause (one of ``FAILURE_CAUSES``)."""
     robot_diamond: np.ndarray
     """(E,) int: the diamond the robot held last (0 = D0, 1 = D1), -1 if it never held one."""
+    human_diamond: np.ndarray
+    """(E,) int: the same for the human."""
     first_pick: np.ndarray
     """(E, 2) int: step at which the human / robot first held a diamond, -1 if never."""
     codes: np.ndarray | None = None
@@ -61,6 +74,18 @@ class InteractiveResult:
     @property
     def success_rate(self) -> float:
         return float(self.success.mean()) if self.success.size else 0.0
+
+    @property
+    def played_strategy(self) -> np.ndarray:
+        """(E,) the strategy the episode's robot actually played, -1 if it never held a diamond.
+
+        Strategy s gives the human D(s // 2) and the robot the other, and s % 2 says who holds a
+        diamond first (0 = the human), so the robot's diamond and the first pick name s.
+        """
+        never = np.iinfo(np.int64).max
+        human_first, robot_first = (np.where(p < 0, never, p) for p in self.first_pick.T)
+        played = 2 * (1 - self.robot_diamond) + (robot_first < human_first)
+        return np.where(self.robot_diamond < 0, -1, played)
 
 
 def held_diamonds(states: np.ndarray) -> np.ndarray:
@@ -87,6 +112,7 @@ def play(
     record_codes: bool = False,
     before_step: Callable[[int, FetchQuestSim, np.ndarray], None] | None = None,
     robot: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+    strategies: np.ndarray | None = None,
 ) -> InteractiveResult:
     """Play ``num_episodes`` episodes of the robot with ``partner`` (None: self-play), all batched.
 
@@ -99,6 +125,8 @@ def play(
         robot: Plays the robot half instead of ``policy``'s ψ and actor, as ``robot(history, human)``
             -> (N, A_R) with the (N, K*S) history of ``policy``'s length and the human's (N, A_H) action
             (a composite robot such as the role switch); needs a partner, and records no codes.
+        strategies: (E,) the strategy each partner plays, for the failure cause ``WRONG_DIAMOND``;
+            None (self-play, or unknown) leaves that cause out.
     """
     if robot is not None and (partner is None or record_codes):
         raise ValueError("A robot given by `robot` plays with a partner only, and has no codes to record.")
@@ -115,7 +143,7 @@ def play(
     active = np.ones(num_episodes, dtype=bool)
     success = np.zeros(num_episodes, dtype=bool)
     lengths = np.zeros(num_episodes, dtype=np.int64)
-    robot_diamond = np.full(num_episodes, -1, dtype=np.int64)
+    last_held = np.full((num_episodes, 2), -1, dtype=np.int64)
     first_pick = np.full((num_episodes, 2), -1, dtype=np.int64)
     codes = None
     if record_codes:
@@ -140,7 +168,7 @@ def play(
             codes[t, active] = z.cpu().numpy()[active]
         step = sim.step(joint.cpu().numpy())
         held = held_diamonds(step.final_states)
-        robot_diamond = np.where(active & (held[:, ROBOT] >= 0), held[:, ROBOT], robot_diamond)
+        last_held = np.where(active[:, None] & (held >= 0), held, last_held)
         first_pick = np.where(active[:, None] & (held >= 0) & (first_pick < 0), t, first_pick)
         lengths += active
         success |= step.success & active
@@ -150,9 +178,28 @@ def play(
             break
         history.push(step.states, new_episode=step.done)
     policy.train(was_training)
-    # The simulator truncates every episode at its cap, so an episode that did not succeed timed out.
-    failures = np.where(success, "", TIMEOUT)
-    return InteractiveResult(success, lengths, failures, robot_diamond, first_pick, codes)
+    failures = failure_causes(success, last_held[:, HUMAN], last_held[:, ROBOT], strategies)
+    return InteractiveResult(
+        success, lengths, failures, last_held[:, ROBOT], last_held[:, HUMAN], first_pick, codes
+    )
+
+
+def failure_causes(
+    success: np.ndarray, human_diamond: np.ndarray, robot_diamond: np.ndarray, strategies: np.ndarray | None
+) -> np.ndarray:
+    """(E,) str: "" for a success, else the first of ``FAILURE_CAUSES`` that applies.
+
+    The simulator truncates every episode at its cap, so an episode that did not succeed ran out of
+    time; the cause says how far it got.
+    """
+    causes = np.full(len(success), NOT_AT_FLAGS, dtype=object)
+    if strategies is not None:
+        causes[robot_diamond == np.asarray(strategies) // 2] = WRONG_DIAMOND
+    causes[(robot_diamond >= 0) & (robot_diamond == human_diamond)] = SAME_DIAMOND
+    causes[robot_diamond < 0] = ROBOT_NO_DIAMOND
+    causes[human_diamond < 0] = PARTNER_NO_DIAMOND
+    causes[success] = ""
+    return causes.astype(str)
 
 
 def check_fetch_quest_policy(policy: object, where: str) -> CogailPolicy:

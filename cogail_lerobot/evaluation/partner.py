@@ -36,6 +36,7 @@ from cogail_lerobot.evaluation.partners import (
     make_partner,
     partner_seeds,
 )
+from cogail_lerobot.experts.fetch_quest import NUM_STRATEGIES
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
 
 PROTOCOL = "partner"
@@ -43,6 +44,9 @@ FIGURE = "partner_success.png"
 SELFPLAY = "selfplay"
 PARTNER_TITLES = {SELFPLAY: "self-play", "bc": "BC human (held-out)", "scripted": "scripted human"}
 SHORT_TITLES = {SELFPLAY: "self-play", "bc": "BC human", "scripted": "scripted"}
+DIVERSITY_CODES = 64
+"""Codes of the self-play grid the diversity measure plays (8 x 8 for the 2-D code)."""
+EXAMPLES_PER_CAUSE = 3
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -96,6 +100,11 @@ def run(args: argparse.Namespace) -> str:
     for loaded in policies:
         outcomes = play_all(loaded.policy, strategies, noise_seeds, bc_memories, args)
         entry = {**loaded.describe(), **summarize_outcomes(outcomes, strategies, roles, args)}
+        if "scripted" in args.partners:
+            entry["partners"]["scripted"]["examples"] = failure_examples(
+                outcomes["scripted"], strategies, noise_seeds, args.seeds, loaded.path
+            )
+        entry["diversity"] = strategy_diversity(loaded.policy, args.max_steps)
         entry["separability"] = code_separability(loaded.policy, demos)
         per_policy.append(entry)
 
@@ -160,7 +169,7 @@ def play_all(
         for kind in args.partners:
             seeds = noise_seeds[seed]
             partner = make_partner(kind, strategies, seeds, bc_memories, args.bc_noise, args.max_steps)
-            outcomes[kind].append(play(policy, partner, n, max_steps=args.max_steps))
+            outcomes[kind].append(play(policy, partner, n, max_steps=args.max_steps, strategies=strategies))
     return outcomes
 
 
@@ -175,15 +184,80 @@ def summarize_outcomes(
     partners = {}
     for kind in args.partners:
         success, lengths, failures = _concat(outcomes[kind])
+        played = np.concatenate([r.played_strategy for r in outcomes[kind]])
         partners[kind] = {
             "all": success_summary(success, lengths, failures),
             "role": summaries_by(role_of, success, lengths, failures),
             "strategy": summaries_by(tiled, success, lengths, failures),
+            "played": {str(s): strategy_shares(played[tiled == s]) for s in np.unique(tiled)},
             "per_seed": [r.success_rate for r in outcomes[kind]],
         }
     selfplay = summary[SELFPLAY]["success_rate"]
     gap = {kind: selfplay - partners[kind]["all"]["success_rate"] for kind in args.partners}
     return {**summary, "partners": partners, "gap": gap}
+
+
+def strategy_shares(played: np.ndarray) -> dict[str, float]:
+    """Share of episodes whose robot played each strategy (``InteractiveResult.played_strategy``), and of
+    those where it never held a diamond ("none")."""
+    shares = {str(s): float((played == s).mean()) for s in range(NUM_STRATEGIES)}
+    return shares | {"none": float((played < 0).mean())}
+
+
+def code_grid(latent_dim: int, max_codes: int = DIVERSITY_CODES, span: float = 0.9) -> np.ndarray:
+    """(n, d) codes on an even grid over [-span, span]^d, as many points per axis as ``max_codes`` allows
+    (8 x 8 for the 2-D code)."""
+    per_axis = max(2, int(round(max_codes ** (1 / latent_dim))))
+    while per_axis**latent_dim > max_codes and per_axis > 2:
+        per_axis -= 1
+    axis = np.linspace(-span, span, per_axis)
+    grid = np.meshgrid(*([axis] * latent_dim), indexing="ij")
+    return np.stack(grid, axis=-1).reshape(-1, latent_dim).astype(np.float32)
+
+
+def strategy_diversity(policy: CogailPolicy, max_steps: int) -> dict:
+    """Self-play over a grid of codes z: the share of codes whose robot plays each strategy.
+
+    Co-GAIL's code exists to select a strategy; a co-policy that plays one strategy for every code has
+    collapsed, whatever its success rate. ``min_share`` is the share of the least played strategy.
+    """
+    if not policy.config.latent_dim:
+        return {"skipped": f"{policy.config.type} has no strategy code"}
+    codes = code_grid(policy.config.latent_dim)
+    result = play(policy, None, len(codes), prior_codes=codes, max_steps=max_steps)
+    shares = strategy_shares(result.played_strategy)
+    return {
+        "codes": len(codes),
+        "span": 0.9,
+        "share": shares,
+        "min_share": min(shares[str(s)] for s in range(NUM_STRATEGIES)),
+        "success_rate": result.success_rate,
+    }
+
+
+def failure_examples(
+    results: list[InteractiveResult],
+    strategies: np.ndarray,
+    noise_seeds: dict[int, np.ndarray],
+    eval_seeds: Sequence[int],
+    policy_path: str,
+    per_cause: int = EXAMPLES_PER_CAUSE,
+) -> dict[str, list[dict]]:
+    """Up to ``per_cause`` failed scripted-partner episodes per cause, each with the command that plays
+    it again in rerun (the partner of episode i of ``cogail viz rollout`` draws from seed SEED + i)."""
+    examples: dict[str, list[dict]] = {}
+    for seed, result in zip(eval_seeds, results, strict=True):
+        for i in np.flatnonzero(~result.success):
+            cause = str(result.failures[i])
+            if len(examples.setdefault(cause, [])) >= per_cause:
+                continue
+            strategy, noise = int(strategies[i]), int(noise_seeds[seed][i])
+            command = (
+                f"cogail viz rollout --policy.path={policy_path} --partner scripted --strategy {strategy} "
+                f"--seed {noise} --episodes 1"
+            )
+            examples[cause].append({"strategy": strategy, "noise_seed": noise, "command": command})
+    return examples
 
 
 def over_training_seeds(per_policy: list[dict], partners: Sequence[str], roles: Sequence[int]) -> dict:
@@ -195,7 +269,14 @@ def over_training_seeds(per_policy: list[dict], partners: Sequence[str], roles: 
             str(r): seed_summary([p["partners"][kind]["role"][str(r)]["success_rate"] for p in per_policy])
             for r in roles
         }
+        over[kind]["strategy"] = {
+            s: seed_summary([p["partners"][kind]["strategy"][s]["success_rate"] for p in per_policy])
+            for s in per_policy[0]["partners"][kind]["strategy"]
+        }
         over[kind]["gap"] = seed_summary([p["gap"][kind] for p in per_policy], bounds=(-1.0, 1.0))
+    shares = [p["diversity"]["min_share"] for p in per_policy if "min_share" in p.get("diversity", {})]
+    if shares:
+        over["diversity_min_share"] = seed_summary(shares)
     return over
 
 
@@ -297,6 +378,7 @@ def report(results: dict, partners: Sequence[str]) -> str:
                 f"| {PARTNER_TITLES[kind]}, role {role} | {harness.percent(summary['mean'])} | "
                 f"{harness.interval(summary['ci95'])} | |"
             )
+    lines += ["", *strategy_table(results, partners)]
     lines += ["", "Per checkpoint (95% Wilson interval over its episodes):", ""]
     titles = " | ".join(PARTNER_TITLES[k] for k in partners)
     lines += [f"| checkpoint | self-play | {titles} | separability |"]
@@ -310,9 +392,64 @@ def report(results: dict, partners: Sequence[str]) -> str:
             f"{s}: {len(i['episodes'])} ({i['frames']} frames)" for s, i in results["bc_human"].items()
         )
         lines += ["", f"BC human memories, held-out episodes per strategy: {held}."]
+    for p in results["policies"]:
+        lines += ["", *checkpoint_details(p, partners)]
     lines += ["", "Role = who fetches first (0 = the human). Every number, seed and version: `results.json`."]
     lines.append("")
     return "\n".join(lines)
+
+
+def strategy_table(results: dict, partners: Sequence[str]) -> list[str]:
+    """Success per partner strategy (mean over checkpoints), and the diversity of the codes."""
+    over = results["over_training_seeds"]
+    labels = sorted(over[partners[0]]["strategy"]) if partners else []
+    lines = [
+        "Success per partner strategy (strategy s: the human fetches D(s // 2), role s % 2), mean over "
+        "checkpoints:",
+        "",
+        "| partner | " + " | ".join(f"strategy {s}" for s in labels) + " |",
+        "| --- " * (len(labels) + 1) + "|",
+    ]
+    for kind in partners:
+        cells = [harness.percent(over[kind]["strategy"][s]["mean"]) for s in labels]
+        lines.append(f"| {PARTNER_TITLES[kind]} | " + " | ".join(cells) + " |")
+    if "diversity_min_share" in over:
+        lines += [
+            "",
+            f"Diversity: in self-play over a grid of {DIVERSITY_CODES} codes z, the least played strategy "
+            f"is played by {harness.percent(over['diversity_min_share']['mean'])} of the codes (mean "
+            "over checkpoints; each checkpoint's shares below).",
+        ]
+    return lines
+
+
+def checkpoint_details(policy: dict, partners: Sequence[str]) -> list[str]:
+    """One checkpoint's strategies played, failure causes with examples to replay, and code diversity."""
+    lines = [f"### `{policy['path']}`", ""]
+    diversity = policy.get("diversity", {})
+    if "share" in diversity:
+        shares = ", ".join(f"{k}: {harness.percent(v)}" for k, v in diversity["share"].items())
+        lines += [
+            f"Self-play over {diversity['codes']} codes, share of codes per strategy played: {shares}.",
+            "",
+        ]
+    for kind in partners:
+        partner = policy["partners"][kind]
+        lines += [f"{PARTNER_TITLES[kind]}: strategy the robot played, per partner strategy:", ""]
+        lines += ["| partner strategy | played 0 | played 1 | played 2 | played 3 | no diamond |"]
+        lines += ["| --- | --- | --- | --- | --- | --- |"]
+        for s, shares in partner["played"].items():
+            cells = [harness.percent(shares[k]) for k in ("0", "1", "2", "3", "none")]
+            lines.append(f"| {s} | " + " | ".join(cells) + " |")
+        failures = partner["all"]["failures"]
+        if failures:
+            causes = ", ".join(f"{cause} {count}" for cause, count in sorted(failures.items()))
+            lines += ["", f"Failures by cause: {causes}."]
+        for cause, examples in sorted(partner.get("examples", {}).items()):
+            lines += ["", f"Episodes that failed with `{cause}`, to watch in rerun:", ""]
+            lines += [f"    {example['command']}" for example in examples]
+        lines.append("")
+    return lines
 
 
 def _rate_cell(summary: dict) -> str:

@@ -179,9 +179,15 @@ def run(args: argparse.Namespace) -> str:
             partner = partner_for(old, seed)
             switcher = Switcher(partner, new, step=step, event=event)
             switched = play(
-                policy, partner, len(old), max_steps=args.max_steps, record_codes=True, before_step=switcher
+                policy,
+                partner,
+                len(old),
+                max_steps=args.max_steps,
+                record_codes=True,
+                before_step=switcher,
+                strategies=new,
             )
-            control = play(policy, partner_for(new, seed), len(new), max_steps=args.max_steps)
+            control = play(policy, partner_for(new, seed), len(new), max_steps=args.max_steps, strategies=new)
             switcher.finish(switched.lengths)
             runs.append(SwitchRun(switched, control, switcher.asked_step, switcher.switch_step))
         entry = {**loaded.describe(), **analyse(runs, pairs, old, new, pair_of, centroids, args.window)}

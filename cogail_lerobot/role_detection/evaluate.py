@@ -174,7 +174,13 @@ def play_role_switch(
     if told_roles is not None:
         policy.tell_roles(torch.as_tensor(told_roles, device=device))
     try:
-        played = play(policy.role_policies[0], ScriptedPartner(strategies, noise_seeds), n, robot=robot)
+        played = play(
+            policy.role_policies[0],
+            ScriptedPartner(strategies, noise_seeds),
+            n,
+            robot=robot,
+            strategies=strategies,
+        )
     finally:
         policy.train(was_training)
     acting_roles = np.stack(trace)

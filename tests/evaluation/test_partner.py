@@ -11,7 +11,7 @@ import torch
 from cogail_lerobot.data.writer import load_metadata, open_dataset
 from cogail_lerobot.evaluation import protocols
 from cogail_lerobot.evaluation.codes import load_demo_frames
-from cogail_lerobot.evaluation.interactive import play
+from cogail_lerobot.evaluation.interactive import FAILURE_CAUSES, play
 from cogail_lerobot.evaluation.partners import BcHuman, check_unused_seeds, fit_bc_humans, partner_seeds
 from cogail_lerobot.gail.expert import load_expert_data
 
@@ -94,15 +94,29 @@ def test_partner_protocol_writes_results_for_every_partner_role_and_seed(
             assert {r: s["episodes"] for r, s in partner["role"].items()} == {"0": 8, "1": 8}
             assert {s: v["episodes"] for s, v in partner["strategy"].items()} == dict.fromkeys("0123", 4)
             assert sum(partner["all"]["failures"].values()) == 16 - partner["all"]["successes"]
+            for shares in partner["played"].values():
+                assert sum(shares.values()) == pytest.approx(1.0)
+            assert set(partner["all"]["failures"]) <= set(FAILURE_CAUSES)
             assert policy["gap"][kind] == pytest.approx(
                 policy["selfplay"]["success_rate"] - partner["all"]["success_rate"]
             )
         assert set(policy["separability"]) >= {"silhouette", "nmi", "knn_accuracy"}
+        diversity = policy["diversity"]
+        assert diversity["codes"] == 64 and sum(diversity["share"].values()) == pytest.approx(1.0)
+        assert diversity["min_share"] == min(diversity["share"][s] for s in "0123")
+        examples = policy["partners"]["scripted"]["examples"]
+        failures = policy["partners"]["scripted"]["all"]["failures"]
+        assert {cause: len(listed) for cause, listed in examples.items()} == {
+            cause: min(count, 3) for cause, count in failures.items()
+        }
+        for listed in examples.values():
+            assert all(f"--strategy {e['strategy']} --seed {e['noise_seed']}" in e["command"] for e in listed)
     over = results["over_training_seeds"]
     assert over["selfplay"]["seeds"] == 2 and set(over["bc"]["role"]) == {"0", "1"}
     assert "gap" in over["scripted"]
     report = (out / "report.md").read_text()
     assert "![partner success](partner_success.png)" in report and "scripted human" in report
+    assert "| scripted human | " in report and "strategy 3" in report and "Diversity" in report
     assert (out / "partner_success.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not any(p.name.startswith(".partial") for p in out.iterdir())
 
