@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+import torch.nn.functional as F  # noqa: N812
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.optim import AdamConfig, OptimizerConfig
 from lerobot.policies.factory import make_policy, make_pre_post_processors
@@ -324,7 +325,8 @@ def ppo_losses(
 def co_gail_losses(
     policy: CogailPolicy, mb: dict[str, Tensor], mean: Tensor, expert: ExpertData
 ) -> dict[str, tuple[float, Tensor]]:
-    """(weight, value) of L_z (rollout minibatch), L_a and alpha-1's classifier loss (expert minibatch).
+    """(weight, value) of L_z (rollout minibatch), L_a, the cloning term and alpha-1's classifier loss
+    (expert minibatch).
 
     Terms whose weight is 0, or that need a strategy code the policy does not have, are left out.
     """
@@ -335,12 +337,14 @@ def co_gail_losses(
     if config.lambda_z:
         terms["lz_loss"] = (config.lambda_z, strategy_reconstruction_loss(policy, mb["obs"], mb["z"], mean))
     lambda_classifier = getattr(config, "lambda_classifier", 0.0)
-    if not (config.lambda_a or lambda_classifier):
+    if not (config.lambda_a or config.lambda_bc or lambda_classifier):
         return terms
-    # ψ's codes of the expert samples, shared by L_a and the classifier.
+    # ψ's codes of the expert samples, shared by L_a, the cloning term and the classifier.
     codes = policy.model.psi(obs, actions[:, : config.human_action_dim])
     if config.lambda_a:
         terms["la_loss"] = (config.lambda_a, policy.model.human_reconstruction_error(obs, actions, codes))
+    if config.lambda_bc:
+        terms["bc_loss"] = (config.lambda_bc, F.mse_loss(policy.model.actor(obs, codes), actions))
     if lambda_classifier:
         terms["classifier_loss"] = (lambda_classifier, strategy_classifier_loss(policy, codes, expert.labels))
     return terms
@@ -684,6 +688,7 @@ def _log_line(update: int, cfg: GailTrainConfig, m: dict[str, float]) -> str:
         "value_loss",
         "lz_loss",
         "la_loss",
+        "bc_loss",
         "classifier_loss",
     )
     parts += [f"{name} {m[name]:.4f}" for name in losses if name in m]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
+import torch.nn.functional as F  # noqa: N812
 from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.utils.constants import ACTION, OBS_STATE
@@ -13,10 +14,10 @@ from cogail_lerobot.data.writer import load_split
 from cogail_lerobot.envs.fetch_quest.layout import MAX_STEPS, STATE_DIM
 from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim
 from cogail_lerobot.gail.discriminator import Discriminator, discriminator_loss
-from cogail_lerobot.gail.expert import load_expert_data
+from cogail_lerobot.gail.expert import ExpertData, load_expert_data
 from cogail_lerobot.gail.normalizer import ReturnScaler, RunningMeanStd
 from cogail_lerobot.gail.rollout import EpisodeStreams, ExpertCodePrior, Rollout, StratifiedPrior
-from cogail_lerobot.gail.trainer import compute_advantages
+from cogail_lerobot.gail.trainer import co_gail_losses, compute_advantages
 from cogail_lerobot.policies.cogail.configuration_cogail import CogailConfig
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy, ConcatMLP
 
@@ -201,3 +202,36 @@ def test_streams_with_the_expert_prior_start_and_restart_episodes_on_its_codes()
     streams.z[...] = 0.0
     streams.redraw_codes()
     assert (streams.z == 0.25).all()
+
+
+def _alpha1(**fields) -> CogailPolicy:
+    from cogail_lerobot.policies.cogail_alpha1.configuration_cogail_alpha1 import CogailAlpha1Config
+    from cogail_lerobot.policies.cogail_alpha1.modeling_cogail_alpha1 import CogailAlpha1Policy
+
+    config = CogailAlpha1Config(device="cpu", z_seed=0, **fields)
+    config.input_features = {OBS_STATE: PolicyFeature(type=FeatureType.STATE, shape=(10,))}
+    config.output_features = {ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(4,))}
+    torch.manual_seed(0)
+    return CogailAlpha1Policy(config)
+
+
+def test_the_gail_cloning_term_clones_the_joint_action_for_psis_codes():
+    policy = _alpha1(bc_code="psi", lambda_bc=0.5)
+    gen = torch.Generator().manual_seed(0)
+    expert = ExpertData(
+        torch.rand(16, 100, generator=gen), torch.rand(16, 4, generator=gen) - 0.5, torch.arange(16) % 4
+    )
+    mb = {"obs": torch.rand(8, 100, generator=gen), "z": torch.rand(8, 2, generator=gen)}
+    terms = co_gail_losses(policy, mb, policy.model.actor(mb["obs"], mb["z"]), expert)
+    weight, value = terms["bc_loss"]
+    codes = policy.model.psi(expert.obs, expert.actions[:, :2])
+    assert weight == 0.5
+    torch.testing.assert_close(value, F.mse_loss(policy.model.actor(expert.obs, codes), expert.actions))
+    assert "bc_loss" not in co_gail_losses(
+        _alpha1(bc_code="psi"), mb, policy.model.actor(mb["obs"], mb["z"]), expert
+    )
+
+
+def test_the_gail_cloning_term_needs_psi_codes():
+    with pytest.raises(ValueError, match="bc_code='psi'"):
+        CogailConfig(device="cpu", lambda_bc=1.0)

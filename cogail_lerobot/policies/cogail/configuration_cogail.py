@@ -50,6 +50,10 @@ class CogailConfig(PreTrainedConfig):
             the demonstration (the original's warm start): z then carries nothing and the clone averages
             the strategies. "psi": z = ψ(history, expert human action), so the clone learns which code
             plays which strategy and ψ learns codes that tell the strategies apart.
+        lambda_bc: Weight of the behaviour-cloning MSE, with ψ's codes, on the expert minibatch of every
+            PPO update (0 in the original). L_a holds the human half of each strategy to its
+            demonstrations; this holds the whole joint action, so the robot's half of a strategy the
+            discriminator stops rewarding is not lost. Needs ``bc_code="psi"``.
         lambda_z: Weight of L_z, the strategy reconstruction loss on rollouts (used by the GAIL trainer).
         lambda_a: Weight of L_a, the human behaviour reconstruction loss on expert samples.
         optimizer_lr: Adam learning rate of the optimiser preset (lerobot-train and the GAIL trainer).
@@ -79,6 +83,7 @@ class CogailConfig(PreTrainedConfig):
     # Losses.
     bc_weight: float = 1.0
     bc_code: str = "prior"
+    lambda_bc: float = 0.0
     lambda_z: float = 0.1
     lambda_a: float = 0.1
 
@@ -101,6 +106,10 @@ class CogailConfig(PreTrainedConfig):
             raise ValueError(f"`bc_code` must be one of {BC_CODES}, got {self.bc_code!r}.")
         if self.bc_code == "psi" and not self.latent_dim:
             raise ValueError("`bc_code='psi'` clones with ψ's codes, which needs `latent_dim` >= 1.")
+        if self.lambda_bc and self.bc_code != "psi":
+            raise ValueError(
+                f"`lambda_bc` ({self.lambda_bc}) clones with ψ's codes during GAIL; set `bc_code='psi'` too."
+            )
         sizes = {"actor_hidden": self.actor_hidden, "critic_hidden": self.critic_hidden}
         for name, hidden in sizes.items():
             if not hidden or min(hidden) < 1:
