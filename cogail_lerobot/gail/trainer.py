@@ -21,8 +21,8 @@ from __future__ import annotations
 import logging
 import time
 from collections import defaultdict
-from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -50,6 +50,7 @@ from cogail_lerobot.gail.discriminator import Discriminator, discriminator_loss
 from cogail_lerobot.gail.expert import ExpertData, check_dataset_features, load_expert_data
 from cogail_lerobot.gail.losses import strategy_classifier_loss, strategy_reconstruction_loss, warm_start_loss
 from cogail_lerobot.gail.normalizer import ReturnScaler
+from cogail_lerobot.gail.optim_step import OptimiserStep
 from cogail_lerobot.gail.rollout import EpisodeStreams, Rollout
 from cogail_lerobot.gail.simulators import open_simulator, training_env
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
@@ -151,19 +152,16 @@ def collect_rollout(
 
 
 def update_discriminator(
-    disc: Discriminator,
-    optimizer: torch.optim.Optimizer,
+    step: OptimiserStep,
     rollout: Rollout,
     expert: ExpertData,
     epochs: int,
     batch_size: int,
-    penalty_weight: float,
     generator: torch.Generator,
-    loss_fn: Callable[..., tuple[Tensor, dict[str, Tensor]]] = discriminator_loss,
 ) -> dict[str, float]:
     """``epochs`` passes of paired expert / rollout minibatches (as many pairs as the smaller side has).
 
-    ``loss_fn`` is ``discriminator_loss`` or its compiled form (``LossFunctions``).
+    ``step`` is the discriminator's optimiser step (``OptimiserSteps``).
     """
     obs, actions = rollout.flat("obs"), rollout.flat("actions")
     size = min(batch_size, len(obs), len(expert))
@@ -178,13 +176,8 @@ def update_discriminator(
         batches = zip(policy_batches, expert_batches, strict=True)
         for (policy_obs, policy_actions), (expert_obs, expert_actions) in batches:
             alpha = torch.rand(size, 1, generator=generator).to(policy_obs.device)
-            loss, info = loss_fn(
-                disc, expert_obs, expert_actions, policy_obs, policy_actions, penalty_weight, alpha
-            )
+            loss, info = step(expert_obs, expert_actions, policy_obs, policy_actions, alpha=alpha)
             _stop_if_not_finite(loss, info, "the discriminator update")
-            optimizer.zero_grad()
-            loss.backward()
-            optimizer.step()
             for name, value in info.items():
                 logs[name].append(value)
     return {name: torch.stack(values).mean().item() for name, values in logs.items()}
@@ -222,18 +215,17 @@ def compute_advantages(rollout: Rollout, gamma: float, gae_lambda: float) -> tup
 
 def ppo_update(
     policy: CogailPolicy,
-    optimizer: torch.optim.Optimizer,
+    step: OptimiserStep,
     rollout: Rollout,
     advantages: Tensor,
     returns: Tensor,
     expert: ExpertData,
     cfg: GailTrainConfig,
     generator: torch.Generator,
-    loss_fn: Callable[..., tuple[Tensor, dict[str, Tensor]]] | None = None,
 ) -> dict[str, float]:
     """PPO epochs over the rollout, each minibatch paired with an expert minibatch for L_a / classifier.
 
-    ``loss_fn`` is ``ppo_minibatch_loss`` (the default) or its compiled form (``LossFunctions``).
+    ``step`` is the policy's optimiser step on ``ppo_minibatch_loss`` (``OptimiserSteps``).
     """
     samples = {name: rollout.flat(name) for name in ("obs", "z", "actions", "log_probs", "values")}
     samples["returns"] = returns.reshape(-1)
@@ -241,8 +233,6 @@ def ppo_update(
     samples["advantages"] = (flat_adv - flat_adv.mean()) / (flat_adv.std() + 1e-5)
     total = len(flat_adv)
     size = total // cfg.num_minibatches
-    params = list(policy.parameters())
-    loss_fn = loss_fn or ppo_minibatch_loss
     logs = defaultdict(list)
     for _ in range(cfg.ppo_epochs):
         # One gather per epoch; the minibatches are then contiguous slices of it.
@@ -251,12 +241,8 @@ def ppo_update(
         expert_batches = expert[_expert_batches(cfg.num_minibatches, len(expert), cfg.batch_size, generator)]
         for k in range(cfg.num_minibatches):
             mb = {name: value[k * size : (k + 1) * size] for name, value in shuffled.items()}
-            loss, terms = loss_fn(policy, mb, expert_batches[k], cfg)
+            loss, terms = step(mb, expert_batches[k])
             _stop_if_not_finite(loss, terms, "the PPO update")
-            optimizer.zero_grad()
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(params, cfg.optimizer.grad_clip_norm, foreach=True)
-            optimizer.step()
             for name, value in terms.items():
                 logs[name].append(value)
     info = {name: torch.stack(values).mean().item() for name, values in logs.items()}
@@ -276,25 +262,35 @@ def ppo_minibatch_loss(
 
 
 @dataclass
-class LossFunctions:
-    """The losses of an update's two inner loops, as written or compiled with ``torch.compile``.
+class OptimiserSteps:
+    """The optimiser steps of an update's two inner loops: PPO's (clipped gradients) and the
+    discriminator's, eager or each compiled whole with ``torch.compile`` (``optim_step.py``).
 
-    Compiled, a whole update runs about 1.3x faster (fewer, fused kernels, a leaner backward), after a
-    one-off compilation of about 20 s: worth it for long runs only (``GailTrainConfig.compile_losses``).
+    Compiled, a whole update runs about 2x faster, after a one-off compilation of about 30 s: worth it
+    for long runs only (``GailTrainConfig.compile_losses``).
     """
 
-    ppo: Callable[..., tuple[Tensor, dict[str, Tensor]]] = ppo_minibatch_loss
-    discriminator: Callable[..., tuple[Tensor, dict[str, Tensor]]] = discriminator_loss
+    ppo: OptimiserStep
+    discriminator: OptimiserStep
 
     @classmethod
-    def build(cls, compiled: bool) -> LossFunctions:
-        if not compiled:
-            return cls()
-        logger.info("Compiling the PPO and discriminator losses with torch.compile (once, about 20 s)")
-        # Its C++ toolchain probe warns about a missing CUDA runtime, which a CPU build never uses.
-        logging.getLogger("torch.utils.cpp_extension").setLevel(logging.ERROR)
+    def build(
+        cls,
+        cfg: GailTrainConfig,
+        policy: CogailPolicy,
+        disc: Discriminator,
+        optimizers: dict[str, torch.optim.Optimizer],
+        compiled: bool,
+    ) -> OptimiserSteps:
+        if compiled:
+            logger.info("Compiling the PPO and discriminator steps with torch.compile (once, about 30 s)")
+            # Its C++ toolchain probe warns about a missing CUDA runtime, which a CPU build never uses.
+            logging.getLogger("torch.utils.cpp_extension").setLevel(logging.ERROR)
+        ppo_loss = partial(ppo_minibatch_loss, cfg=cfg)
+        disc_loss = partial(discriminator_loss, penalty_weight=cfg.grad_penalty)
         return cls(
-            torch.compile(ppo_minibatch_loss, dynamic=False), torch.compile(discriminator_loss, dynamic=False)
+            OptimiserStep(policy, optimizers["policy"], ppo_loss, cfg.optimizer.grad_clip_norm, compiled),
+            OptimiserStep(disc, optimizers["discriminator"], disc_loss, compiled=compiled),
         )
 
 
@@ -430,12 +426,12 @@ def _gail_updates(cfg, state: TrainState, expert, demos, processors, seconds, re
     """Updates until ``cfg.steps``, with logging, periodic replay evaluation and checkpoints."""
     wandb = _wandb_logger(cfg)
     metrics_log = MetricsLog(cfg.output_dir, resume_from_update=state.update)
-    losses = LossFunctions.build(cfg.compiles_losses)
+    steps = OptimiserSteps.build(cfg, state.policy, state.disc, state.optimizers, cfg.compiles_losses)
     progress = tqdm(total=cfg.steps, initial=state.update, desc="GAIL updates", unit="update")
     while state.update < cfg.steps:
         clock = time.perf_counter()
         try:
-            metrics = _one_update(cfg, state, expert, losses, seconds)
+            metrics = _one_update(cfg, state, expert, steps, seconds)
         except TrainingDiverged as error:
             last = Path(cfg.output_dir) / CHECKPOINTS_DIR / LAST_CHECKPOINT_LINK
             kept = (
@@ -475,7 +471,7 @@ def _one_update(
     cfg: GailTrainConfig,
     state: TrainState,
     expert: ExpertData,
-    losses: LossFunctions,
+    steps: OptimiserSteps,
     seconds: dict[str, float],
 ) -> dict[str, float]:
     """Rollout, discriminator, reward, advantages and PPO for update number ``state.update``.
@@ -495,25 +491,13 @@ def _one_update(
     clock = time.perf_counter()
     warmup = state.update < cfg.disc_warmup_updates
     epochs = cfg.disc_warmup_epochs if warmup else cfg.disc_epochs
-    disc_info = update_discriminator(
-        state.disc,
-        optimizers["discriminator"],
-        rollout,
-        expert,
-        epochs,
-        cfg.batch_size,
-        cfg.grad_penalty,
-        generator,
-        losses.discriminator,
-    )
+    disc_info = update_discriminator(steps.discriminator, rollout, expert, epochs, cfg.batch_size, generator)
     rollout.rewards = discriminator_reward(state.disc, rollout, state.scaler)
     took["discriminator"] = time.perf_counter() - clock
 
     clock = time.perf_counter()
     advantages, returns = compute_advantages(rollout, cfg.gamma, cfg.gae_lambda)
-    ppo_info = ppo_update(
-        policy, optimizers["policy"], rollout, advantages, returns, expert, cfg, generator, losses.ppo
-    )
+    ppo_info = ppo_update(policy, steps.ppo, rollout, advantages, returns, expert, cfg, generator)
     took["ppo"] = time.perf_counter() - clock
     for phase, spent in took.items():
         seconds[phase] += spent

@@ -1,0 +1,205 @@
+"""One optimiser step of the trainer's inner loops: loss, gradients, gradient clipping and Adam.
+
+Eager, a step is autograd, ``clip_grad_norm_`` and the ``torch.optim.Adam`` the trainer built: the
+reference. Compiled, the whole step is one ``torch.compile`` program: ``torch.func`` gradients of the same
+loss over the module's parameters, the clip and Adam's update as tensor math. For networks of a few
+thousand weights a step is dozens of tiny kernels, and their dispatch costs more than their arithmetic;
+one program fuses them, backward and optimiser included (about 1.7x the steps of compiling the loss alone).
+
+The compiled step reads and writes the module's own parameters and the optimiser's own state
+(``exp_avg``, ``exp_avg_sq``, ``step``) in place, so ``optimizer.state_dict()``, the LeRobot checkpoints
+and ``--resume`` are the same whichever way the steps ran. The learning rate is read from the
+optimiser's param groups at every step and passed as a tensor, so a decaying rate does not recompile.
+
+Either way, a step whose loss is not finite changes nothing (weights, moments, step counts): the trainer
+can stop, naming the loss, with weights that never saw the NaN.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from typing import Any
+
+import torch
+from torch import Tensor, nn
+from torch.func import functional_call, grad_and_value
+
+logger = logging.getLogger(__name__)
+
+LossFn = Callable[..., tuple[Tensor, dict[str, Tensor]]]
+"""``loss_fn(module, *batch)``: the loss and its unweighted terms, detached."""
+
+_ADAM_HYPER = ("betas", "eps", "weight_decay", "decoupled_weight_decay")
+
+_COMPILE_OPTIONS = {"cpp_wrapper": True}
+"""Inductor's C++ wrapper calls the kernels without Python in between: a step runs a few hundred."""
+
+
+class OptimiserStep:
+    """``step(*batch)``: one optimiser step of ``module`` on the loss ``loss_fn(module, *batch)``.
+
+    Returns the loss and its terms. ``grad_clip_norm`` clips the gradients' total norm as
+    ``clip_grad_norm_`` does (None: no clipping). ``compiled`` needs a ``torch.optim.Adam`` (or AdamW)
+    without amsgrad, and compiles on its first call.
+    """
+
+    def __init__(
+        self,
+        module: nn.Module,
+        optimizer: torch.optim.Optimizer,
+        loss_fn: LossFn,
+        grad_clip_norm: float | None = None,
+        compiled: bool = False,
+    ):
+        self.module, self.optimizer, self.loss_fn = module, optimizer, loss_fn
+        self.grad_clip_norm = grad_clip_norm
+        self.compiled = compiled
+        self._params = [p for group in optimizer.param_groups for p in group["params"]]
+        if compiled:
+            _check_adam(optimizer)
+            self._loss_module = _BoundLoss(module, loss_fn)
+            self._names = _parameter_names(module, self._params)
+            # Betas, eps and weight decay are read once; the learning rate at every step.
+            self._groups = [k for k, group in enumerate(optimizer.param_groups) for _ in group["params"]]
+            self._hyper = [{key: group[key] for key in _ADAM_HYPER} for group in optimizer.param_groups]
+            self._trained: list[int] | None = None
+            self._compiled_update = torch.compile(self._update, dynamic=False, options=_COMPILE_OPTIONS)
+
+    def __call__(self, *batch: Any, **kwargs: Any) -> tuple[Tensor, dict[str, Tensor]]:
+        if self.compiled:
+            return self._compiled_step(batch, kwargs)
+        loss, terms = self.loss_fn(self.module, *batch, **kwargs)
+        if torch.isfinite(loss):
+            self.optimizer.zero_grad()
+            loss.backward()
+            if self.grad_clip_norm is not None:
+                torch.nn.utils.clip_grad_norm_(self._params, self.grad_clip_norm, foreach=True)
+            self.optimizer.step()
+        return loss, terms
+
+    def _compiled_step(self, batch: tuple, kwargs: dict) -> tuple[Tensor, dict[str, Tensor]]:
+        if self._trained is None:
+            self._trained = self._reached_parameters(batch, kwargs)
+        params, exp_avgs, exp_avg_sqs, steps, lrs = [], [], [], [], []
+        for i in self._trained:
+            param = self._params[i]
+            state = self.optimizer.state[param] or _initial_state(param, self.optimizer.defaults["fused"])
+            self.optimizer.state[param] = state
+            params.append(param.detach())
+            exp_avgs.append(state["exp_avg"])
+            exp_avg_sqs.append(state["exp_avg_sq"])
+            steps.append(state["step"])
+        lrs = [torch.tensor(float(group["lr"]), dtype=torch.float64) for group in self.optimizer.param_groups]
+        return self._compiled_update(params, exp_avgs, exp_avg_sqs, steps, lrs, batch, kwargs)
+
+    def _reached_parameters(self, batch: tuple, kwargs: dict) -> list[int]:
+        """Indices of the parameters the loss reaches: autograd leaves the others without a gradient and
+        Adam skips them (no moment decay, no step count), where ``torch.func`` would give them zeros."""
+        loss, _ = self.loss_fn(self.module, *batch, **kwargs)
+        grads = torch.autograd.grad(loss, self._params, allow_unused=True)
+        return [i for i, grad in enumerate(grads) if grad is not None]
+
+    def _update(
+        self,
+        params: list[Tensor],
+        exp_avgs: list[Tensor],
+        exp_avg_sqs: list[Tensor],
+        steps: list[Tensor],
+        lrs: list[Tensor],
+        batch: tuple,
+        kwargs: dict,
+    ) -> tuple[Tensor, dict[str, Tensor]]:
+        """The whole step on the trained parameters, written into them and their optimiser state."""
+        names = [self._names[i] for i in self._trained]
+
+        def loss(named: dict[str, Tensor]) -> tuple[Tensor, dict[str, Tensor]]:
+            return functional_call(self._loss_module, named, batch, kwargs)
+
+        grads, (value, terms) = grad_and_value(loss, has_aux=True)(dict(zip(names, params, strict=True)))
+        grads = [grads[name] for name in names]
+        if self.grad_clip_norm is not None:
+            total = torch.linalg.vector_norm(torch.stack([torch.linalg.vector_norm(g) for g in grads]))
+            scale = (self.grad_clip_norm / (total + 1e-6)).clamp(max=1.0)
+            grads = [g * scale for g in grads]
+        finite = torch.isfinite(value)
+        for i, param, grad, exp_avg, exp_avg_sq, step in zip(
+            self._trained, params, grads, exp_avgs, exp_avg_sqs, steps, strict=True
+        ):
+            group = self._groups[i]
+            new = _adam(param, grad, exp_avg, exp_avg_sq, step + 1, lrs[group], **self._hyper[group])
+            for old, updated in zip((param, exp_avg, exp_avg_sq, step), new, strict=True):
+                old.copy_(torch.where(finite, updated, old))
+        return value, terms
+
+
+class _BoundLoss(nn.Module):
+    """``loss_fn(module, ...)`` as a module's forward, for ``functional_call`` to swap its parameters."""
+
+    def __init__(self, module: nn.Module, loss_fn: LossFn):
+        super().__init__()
+        self.module, self.loss_fn = module, loss_fn
+
+    def forward(self, *batch: Any, **kwargs: Any) -> tuple[Tensor, dict[str, Tensor]]:
+        return self.loss_fn(self.module, *batch, **kwargs)
+
+
+def _adam(
+    param: Tensor,
+    grad: Tensor,
+    exp_avg: Tensor,
+    exp_avg_sq: Tensor,
+    step: Tensor,
+    lr: Tensor,
+    betas: tuple[float, float],
+    eps: float,
+    weight_decay: float,
+    decoupled_weight_decay: bool,
+) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+    """``torch.optim.Adam``'s update of one parameter, out of place: (param, exp_avg, exp_avg_sq, step),
+    for the step count after this step."""
+    beta1, beta2 = betas
+    if weight_decay:
+        if decoupled_weight_decay:
+            param = param * (1 - lr * weight_decay)
+        else:
+            grad = grad + weight_decay * param
+    exp_avg = exp_avg.lerp(grad, 1 - beta1)
+    exp_avg_sq = exp_avg_sq * beta2 + (1 - beta2) * grad * grad
+    # In double, as torch's kernels do: in float32, 1 - 0.999 is off by 1e-5 of itself.
+    count = step.double()
+    step_size = (lr / (1 - beta1**count)).to(param.dtype)
+    bias_correction2_sqrt = (1 - beta2**count).sqrt().to(param.dtype)
+    denom = exp_avg_sq.sqrt() / bias_correction2_sqrt + eps
+    return param - step_size * exp_avg / denom, exp_avg, exp_avg_sq, step
+
+
+def _initial_state(param: Tensor, fused: bool | None) -> dict[str, Tensor]:
+    """The state ``torch.optim.Adam`` gives a parameter at its first step (fused: a step count on the
+    parameter's device)."""
+    step = torch.zeros((), dtype=torch.float32, device=param.device if fused else "cpu")
+    return {
+        "step": step,
+        "exp_avg": torch.zeros_like(param, memory_format=torch.preserve_format),
+        "exp_avg_sq": torch.zeros_like(param, memory_format=torch.preserve_format),
+    }
+
+
+def _check_adam(optimizer: torch.optim.Optimizer) -> None:
+    unsupported = [
+        flag for flag in ("amsgrad", "maximize", "differentiable") if optimizer.defaults.get(flag, False)
+    ]
+    if not isinstance(optimizer, torch.optim.Adam) or unsupported:
+        raise ValueError(
+            f"A compiled optimiser step runs Adam or AdamW without amsgrad, maximize or differentiable; "
+            f"got {type(optimizer).__name__} {unsupported or ''}. Train eager with compile_losses=false."
+        )
+
+
+def _parameter_names(module: nn.Module, params: list[Tensor]) -> list[str]:
+    """The name, as ``functional_call`` on a ``_BoundLoss`` sees it, of each optimised parameter."""
+    names = {id(p): f"module.{name}" for name, p in module.named_parameters()}
+    missing = [i for i, p in enumerate(params) if id(p) not in names]
+    if missing:
+        raise ValueError(f"The optimiser holds parameters that are not the module's (indices {missing}).")
+    return [names[id(p)] for p in params]
