@@ -18,6 +18,7 @@ can stop, naming the loss, with weights that never saw the NaN.
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -64,6 +65,8 @@ class OptimiserStep:
             self._groups = [k for k, group in enumerate(optimizer.param_groups) for _ in group["params"]]
             self._hyper = [{key: group[key] for key in _ADAM_HYPER} for group in optimizer.param_groups]
             self._trained: list[int] | None = None
+            self._tensors: tuple[list[Tensor], ...] | None = None
+            self._tensors_of: dict | None = None
             self._compiled_update = torch.compile(self._update, dynamic=False, options=_COMPILE_OPTIONS)
 
     def __call__(self, *batch: Any, **kwargs: Any) -> tuple[Tensor, dict[str, Tensor]]:
@@ -81,17 +84,26 @@ class OptimiserStep:
     def _compiled_step(self, batch: tuple, kwargs: dict) -> tuple[Tensor, dict[str, Tensor]]:
         if self._trained is None:
             self._trained = self._reached_parameters(batch, kwargs)
-        params, exp_avgs, exp_avg_sqs, steps, lrs = [], [], [], [], []
+        if self._tensors is None or self._tensors_of is not self.optimizer.state:
+            self._tensors, self._tensors_of = self._gather_tensors(), self.optimizer.state
+        lrs = [torch.tensor(float(group["lr"])) for group in self.optimizer.param_groups]
+        return self._compiled_update(*self._tensors, lrs, batch, kwargs)
+
+    def _gather_tensors(self) -> tuple[list[Tensor], list[Tensor], list[Tensor], list[Tensor]]:
+        """The trained parameters (detached views) and their Adam state, created as ``torch.optim.Adam``
+        would at its first step if missing. Gathered again when the optimiser's state is replaced
+        (``load_state_dict``)."""
+        params, exp_avgs, exp_avg_sqs, steps = [], [], [], []
         for i in self._trained:
             param = self._params[i]
-            state = self.optimizer.state[param] or _initial_state(param, self.optimizer.defaults["fused"])
-            self.optimizer.state[param] = state
+            if not self.optimizer.state[param]:
+                self.optimizer.state[param] = _initial_state(param, self.optimizer.defaults["fused"])
+            state = self.optimizer.state[param]
             params.append(param.detach())
             exp_avgs.append(state["exp_avg"])
             exp_avg_sqs.append(state["exp_avg_sq"])
             steps.append(state["step"])
-        lrs = [torch.tensor(float(group["lr"]), dtype=torch.float64) for group in self.optimizer.param_groups]
-        return self._compiled_update(params, exp_avgs, exp_avg_sqs, steps, lrs, batch, kwargs)
+        return params, exp_avgs, exp_avg_sqs, steps
 
     def _reached_parameters(self, batch: tuple, kwargs: dict) -> list[int]:
         """Indices of the parameters the loss reaches: autograd leaves the others without a gradient and
@@ -166,12 +178,12 @@ def _adam(
             grad = grad + weight_decay * param
     exp_avg = exp_avg.lerp(grad, 1 - beta1)
     exp_avg_sq = exp_avg_sq * beta2 + (1 - beta2) * grad * grad
-    # In double, as torch's kernels do: in float32, 1 - 0.999 is off by 1e-5 of itself.
-    count = step.double()
-    step_size = (lr / (1 - beta1**count)).to(param.dtype)
-    bias_correction2_sqrt = (1 - beta2**count).sqrt().to(param.dtype)
+    # 1 - beta ** step as -expm1(step log beta): in float32 the plain form is off by 1e-5 of itself for
+    # beta2 = 0.999, where torch's kernels compute it in double.
+    bias_correction1 = -torch.expm1(step * math.log(beta1))
+    bias_correction2_sqrt = (-torch.expm1(step * math.log(beta2))).sqrt()
     denom = exp_avg_sq.sqrt() / bias_correction2_sqrt + eps
-    return param - step_size * exp_avg / denom, exp_avg, exp_avg_sq, step
+    return param - (lr / bias_correction1) * exp_avg / denom, exp_avg, exp_avg_sq, step
 
 
 def _initial_state(param: Tensor, fused: bool | None) -> dict[str, Tensor]:
