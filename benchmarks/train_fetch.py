@@ -6,10 +6,11 @@ epochs, and projects the paper's full run (1000 updates, the first 10 with 50 di
 The first update of each run is timed apart: it holds the one-off costs (torch.compile's compilation,
 first-call allocations), which the projection adds once.
 
-Both loss modes run in the same process, one after the other, so their ratio is measured on the same
-load: ``eager`` and ``compiled`` (``compile_losses=true``, what a 1000-update run uses by default).
-Prints a final JSON line: env steps/s of the loop, the share of loop time per phase, the projection
-for each mode, and the speed-up of compiled over eager.
+Both modes run in the same process, one after the other, so their ratio is measured on the same load:
+``eager`` and ``compiled`` (``compile_losses=true``, what a 1000-update run uses by default: each PPO and
+discriminator optimiser step one compiled program). Prints a final JSON line: env steps/s of the loop,
+the share of loop time per phase, the projection for each mode, the speed-up of compiled over eager,
+and ``steps_per_s``, that of the last mode timed (compiled by default).
 """
 
 from __future__ import annotations
@@ -80,7 +81,7 @@ def main() -> None:
     parser.add_argument("--updates", type=int, default=5, help="steady-state updates to time (default 5)")
     parser.add_argument("--dataset-root", type=Path, help="default: a temporary build of recipe fetch_quest")
     parser.add_argument(
-        "--modes", default="eager,compiled", help="comma-separated loss modes to time: eager, compiled"
+        "--modes", default="eager,compiled", help="comma-separated modes to time: eager, compiled"
     )
     args, extra = parser.parse_known_args()
     modes = args.modes.split(",")
