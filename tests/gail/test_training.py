@@ -84,9 +84,13 @@ def test_same_seed_gives_the_same_run_and_another_seed_does_not(tiny_args, tmp_p
     assert not all(torch.equal(a[k], c[k]) for k in a)
 
 
-def test_run_killed_after_a_checkpoint_resumes_there_and_ends_as_if_never_stopped(tiny_args, tmp_path):
+@pytest.mark.parametrize("compiled", [False, pytest.param(True, marks=pytest.mark.slow)])
+def test_run_killed_after_a_checkpoint_resumes_there_and_ends_as_if_never_stopped(
+    tiny_args, tmp_path, compiled
+):
+    mode = f"compile_losses={str(compiled).lower()}"
     killed = subprocess.run(
-        [sys.executable, "-c", KILL_AFTER_CHECKPOINT, *tiny_args(out="killed")],
+        [sys.executable, "-c", KILL_AFTER_CHECKPOINT, *tiny_args(mode, out="killed")],
         capture_output=True,
         text=True,
         env=os.environ | {"PYTHONPATH": str(Path(__file__).resolve().parents[2])},
@@ -99,14 +103,15 @@ def test_run_killed_after_a_checkpoint_resumes_there_and_ends_as_if_never_stoppe
     assert commands.main([f"output_dir={tmp_path / 'killed'}", "resume=true"]) == 0
     assert (checkpoints / "last").resolve().name == "000003"
     assert [r["update"] for r in read_metrics(tmp_path / "killed" / "metrics.jsonl")] == [1, 2, 3]
-    assert commands.main(tiny_args(out="straight")) == 0
+    assert commands.main(tiny_args(mode, out="straight")) == 0
     resumed = checkpoint_tensors(checkpoints / "last")
     straight = checkpoint_tensors(tmp_path / "straight" / "checkpoints" / "last")
     assert all(torch.equal(resumed[k], straight[k]) for k in straight)
 
 
+@pytest.mark.parametrize("compiled", [False, pytest.param(True, marks=pytest.mark.slow)])
 def test_nan_loss_stops_naming_the_loss_and_keeps_the_last_good_checkpoint(
-    tiny_args, tmp_path, monkeypatch, capsys
+    tiny_args, tmp_path, monkeypatch, capsys, compiled
 ):
     advantages = trainer_module.compute_advantages
     calls = []
@@ -117,7 +122,7 @@ def test_nan_loss_stops_naming_the_loss_and_keeps_the_last_good_checkpoint(
         return (adv * float("nan"), returns) if len(calls) == 3 else (adv, returns)
 
     monkeypatch.setattr(trainer_module, "compute_advantages", poisoned)
-    assert commands.main(tiny_args()) == commands.EXIT_DIVERGED
+    assert commands.main(tiny_args(f"compile_losses={str(compiled).lower()}")) == commands.EXIT_DIVERGED
     error = capsys.readouterr().err
     assert "policy_loss" in error and "nan" in error and "update 3" in error
     checkpoints = tmp_path / "run" / "checkpoints"
