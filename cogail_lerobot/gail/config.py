@@ -26,7 +26,8 @@ GAIL_POLICY_TYPES = ("cogail", "cogail_alpha1", "ma_gail", "cogail_bc")
 """Policy types this trainer knows; ``cogail_bc`` stops after the behaviour-cloning phase."""
 
 COMPILE_MIN_UPDATES = 100
-"""Runs this long compile their losses by default: at ~1 s per update, the ~20 s compile pays back."""
+"""Runs this long compile their optimiser steps by default: each update then saves about a second, and
+the ~30 s compilation pays back."""
 
 
 def cpp_compiler() -> str | None:
@@ -86,10 +87,11 @@ class GailTrainConfig(TrainPipelineConfig):
             is missing; without one, a missing dataset is an error.
         eval_episodes: Held-out episodes replayed at each evaluation, evenly spaced over the split so
             that every role and strategy is in it (0 = all of them).
-        compile_losses: Compile the PPO and discriminator losses with ``torch.compile``: about 1.3x faster
-            updates after a one-off compilation of about 20 s, which needs a C++ compiler (``$CXX``
-            or g++). None (the default) compiles for runs of at least ``COMPILE_MIN_UPDATES`` updates
-            when a compiler is found; short runs (tests, ``budget=tiny``) stay eager.
+        compile_losses: Compile each PPO and discriminator optimiser step whole (loss, gradients,
+            clipping and Adam; ``optim_step.py``) with ``torch.compile``: about 2x faster updates after
+            a one-off compilation of about 30 s, which needs a C++ compiler (``$CXX`` or g++). None (the
+            default) compiles for runs of at least ``COMPILE_MIN_UPDATES`` updates when a compiler is
+            found; short runs (tests, ``budget=tiny``) stay eager.
         torch_threads: Torch intra-op threads; the networks are small, so more threads mostly add
             synchronisation (the original also ran on one).
         log_freq: Log every N updates. save_freq: checkpoint every N updates (and at the end).
@@ -153,7 +155,7 @@ class GailTrainConfig(TrainPipelineConfig):
 
     @property
     def compiles_losses(self) -> bool:
-        """Whether this run compiles its losses (``compile_losses``, resolved)."""
+        """Whether this run compiles its optimiser steps (``compile_losses``, resolved)."""
         if self.compile_losses is not None:
             return self.compile_losses
         return self.num_updates >= COMPILE_MIN_UPDATES and cpp_compiler() is not None

@@ -33,7 +33,7 @@ LossFn = Callable[..., tuple[Tensor, dict[str, Tensor]]]
 
 _ADAM_HYPER = ("betas", "eps", "weight_decay", "decoupled_weight_decay")
 
-_COMPILE_OPTIONS = {"cpp_wrapper": True}
+COMPILE_OPTIONS = {"cpp_wrapper": True}
 """Inductor's C++ wrapper calls the kernels without Python in between: a step runs a few hundred."""
 
 
@@ -67,7 +67,7 @@ class OptimiserStep:
             self._trained: list[int] | None = None
             self._tensors: tuple[list[Tensor], ...] | None = None
             self._tensors_of: dict | None = None
-            self._compiled_update = torch.compile(self._update, dynamic=False, options=_COMPILE_OPTIONS)
+            self._compiled_update = torch.compile(self._update, dynamic=False, options=COMPILE_OPTIONS)
 
     def __call__(self, *batch: Any, **kwargs: Any) -> tuple[Tensor, dict[str, Tensor]]:
         if self.compiled:

@@ -21,6 +21,7 @@ from __future__ import annotations
 import logging
 import time
 from collections import defaultdict
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
@@ -50,7 +51,7 @@ from cogail_lerobot.gail.discriminator import Discriminator, discriminator_loss
 from cogail_lerobot.gail.expert import ExpertData, check_dataset_features, load_expert_data
 from cogail_lerobot.gail.losses import strategy_classifier_loss, strategy_reconstruction_loss, warm_start_loss
 from cogail_lerobot.gail.normalizer import ReturnScaler
-from cogail_lerobot.gail.optim_step import OptimiserStep
+from cogail_lerobot.gail.optim_step import COMPILE_OPTIONS, OptimiserStep
 from cogail_lerobot.gail.rollout import EpisodeStreams, Rollout
 from cogail_lerobot.gail.simulators import open_simulator, training_env
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
@@ -116,24 +117,29 @@ def bc_warm_start(
 
 @torch.no_grad()
 def collect_rollout(
-    policy: CogailPolicy, streams: EpisodeStreams, steps: int, generator: torch.Generator
+    policy: CogailPolicy,
+    streams: EpisodeStreams,
+    steps: int,
+    generator: torch.Generator,
+    act: Callable[..., tuple[Tensor, Tensor, Tensor]] | None = None,
 ) -> Rollout:
-    """``steps`` steps of all N streams, actions sampled from the co-policy for each episode's z."""
+    """``steps`` steps of all N streams, actions sampled from the co-policy for each episode's z.
+
+    ``act`` is ``sample_actions`` (the default) or its compiled form (``LoopSteps``).
+    """
     device = policy.model.log_std.device
     n, obs_dim = streams.obs.shape
-    rollout = Rollout.empty(steps, n, obs_dim, streams.z.shape[1], policy.config.action_dim, device)
+    action_dim = policy.config.action_dim
+    rollout = Rollout.empty(steps, n, obs_dim, streams.z.shape[1], action_dim, device)
+    act = act or sample_actions
     truncations: list[tuple[int, np.ndarray, np.ndarray]] = []
     for t in range(steps):
         obs, z = rollout.obs[t], rollout.z[t]
         obs.copy_(torch.from_numpy(streams.obs))
         z.copy_(torch.from_numpy(streams.z))
-        dist = policy.distribution(obs, z)
-        noise = torch.randn(dist.loc.shape, generator=generator).to(device)
-        actions = dist.loc + dist.scale * noise
-        rollout.actions[t] = actions
-        rollout.log_probs[t] = dist.log_prob(actions).sum(-1)
-        rollout.values[t] = policy.model.critic(obs, z).squeeze(-1)
-        step = streams.step(actions.cpu().numpy())
+        noise = torch.randn((n, action_dim), generator=generator).to(device)
+        rollout.actions[t], rollout.log_probs[t], rollout.values[t] = act(policy, obs, z, noise)
+        step = streams.step(rollout.actions[t].cpu().numpy())
         rollout.success[t] = torch.from_numpy(step.success)
         rollout.failure[t] = torch.from_numpy(step.failure)
         rollout.truncated[t] = torch.from_numpy(step.truncated)
@@ -151,6 +157,16 @@ def collect_rollout(
     return rollout
 
 
+def sample_actions(
+    policy: CogailPolicy, obs: Tensor, z: Tensor, noise: Tensor
+) -> tuple[Tensor, Tensor, Tensor]:
+    """The policy's part of a rollout step: actions mean + std * noise for (obs, z), their log-probability
+    and the critic's value."""
+    dist = policy.distribution(obs, z)
+    actions = dist.loc + dist.scale * noise
+    return actions, dist.log_prob(actions).sum(-1), policy.model.critic(obs, z).squeeze(-1)
+
+
 def update_discriminator(
     step: OptimiserStep,
     rollout: Rollout,
@@ -161,7 +177,7 @@ def update_discriminator(
 ) -> dict[str, float]:
     """``epochs`` passes of paired expert / rollout minibatches (as many pairs as the smaller side has).
 
-    ``step`` is the discriminator's optimiser step (``OptimiserSteps``).
+    ``step`` is the discriminator's optimiser step (``LoopSteps``).
     """
     obs, actions = rollout.flat("obs"), rollout.flat("actions")
     size = min(batch_size, len(obs), len(expert))
@@ -225,7 +241,7 @@ def ppo_update(
 ) -> dict[str, float]:
     """PPO epochs over the rollout, each minibatch paired with an expert minibatch for L_a / classifier.
 
-    ``step`` is the policy's optimiser step on ``ppo_minibatch_loss`` (``OptimiserSteps``).
+    ``step`` is the policy's optimiser step on ``ppo_minibatch_loss`` (``LoopSteps``).
     """
     samples = {name: rollout.flat(name) for name in ("obs", "z", "actions", "log_probs", "values")}
     samples["returns"] = returns.reshape(-1)
@@ -262,16 +278,18 @@ def ppo_minibatch_loss(
 
 
 @dataclass
-class OptimiserSteps:
-    """The optimiser steps of an update's two inner loops: PPO's (clipped gradients) and the
-    discriminator's, eager or each compiled whole with ``torch.compile`` (``optim_step.py``).
+class LoopSteps:
+    """One step of each of an update's inner loops, as written or compiled with ``torch.compile``: the
+    rollout's action sampling, and the discriminator's and PPO's optimiser steps, each one program
+    (``optim_step.py``).
 
     Compiled, a whole update runs about 2x faster, after a one-off compilation of about 30 s: worth it
     for long runs only (``GailTrainConfig.compile_losses``).
     """
 
-    ppo: OptimiserStep
+    rollout: Callable[..., tuple[Tensor, Tensor, Tensor]]
     discriminator: OptimiserStep
+    ppo: OptimiserStep
 
     @classmethod
     def build(
@@ -281,16 +299,19 @@ class OptimiserSteps:
         disc: Discriminator,
         optimizers: dict[str, torch.optim.Optimizer],
         compiled: bool,
-    ) -> OptimiserSteps:
+    ) -> LoopSteps:
+        act = sample_actions
         if compiled:
-            logger.info("Compiling the PPO and discriminator steps with torch.compile (once, about 30 s)")
+            logger.info("Compiling the rollout, PPO and discriminator steps with torch.compile (once, ~30 s)")
             # Its C++ toolchain probe warns about a missing CUDA runtime, which a CPU build never uses.
             logging.getLogger("torch.utils.cpp_extension").setLevel(logging.ERROR)
+            act = torch.compile(sample_actions, dynamic=False, options=COMPILE_OPTIONS)
         ppo_loss = partial(ppo_minibatch_loss, cfg=cfg)
         disc_loss = partial(discriminator_loss, penalty_weight=cfg.grad_penalty)
         return cls(
-            OptimiserStep(policy, optimizers["policy"], ppo_loss, cfg.optimizer.grad_clip_norm, compiled),
+            act,
             OptimiserStep(disc, optimizers["discriminator"], disc_loss, compiled=compiled),
+            OptimiserStep(policy, optimizers["policy"], ppo_loss, cfg.optimizer.grad_clip_norm, compiled),
         )
 
 
@@ -426,7 +447,7 @@ def _gail_updates(cfg, state: TrainState, expert, demos, processors, seconds, re
     """Updates until ``cfg.steps``, with logging, periodic replay evaluation and checkpoints."""
     wandb = _wandb_logger(cfg)
     metrics_log = MetricsLog(cfg.output_dir, resume_from_update=state.update)
-    steps = OptimiserSteps.build(cfg, state.policy, state.disc, state.optimizers, cfg.compiles_losses)
+    steps = LoopSteps.build(cfg, state.policy, state.disc, state.optimizers, cfg.compiles_losses)
     progress = tqdm(total=cfg.steps, initial=state.update, desc="GAIL updates", unit="update")
     while state.update < cfg.steps:
         clock = time.perf_counter()
@@ -471,7 +492,7 @@ def _one_update(
     cfg: GailTrainConfig,
     state: TrainState,
     expert: ExpertData,
-    steps: OptimiserSteps,
+    steps: LoopSteps,
     seconds: dict[str, float],
 ) -> dict[str, float]:
     """Rollout, discriminator, reward, advantages and PPO for update number ``state.update``.
@@ -485,7 +506,7 @@ def _one_update(
             group["lr"] = cfg.optimizer.lr * (1 - state.update / cfg.steps)
 
     clock = time.perf_counter()
-    rollout = collect_rollout(policy, state.streams, cfg.steps_per_env, generator)
+    rollout = collect_rollout(policy, state.streams, cfg.steps_per_env, generator, steps.rollout)
     took["rollout"] = time.perf_counter() - clock
 
     clock = time.perf_counter()
