@@ -4,7 +4,8 @@ Eager, a step is autograd, ``clip_grad_norm_`` and the ``torch.optim.Adam`` the 
 reference. Compiled, the whole step is one ``torch.compile`` program: ``torch.func`` gradients of the same
 loss over the module's parameters, the clip and Adam's update as tensor math. For networks of a few
 thousand weights a step is dozens of tiny kernels, and their dispatch costs more than their arithmetic;
-one program fuses them, backward and optimiser included (about 1.7x the steps of compiling the loss alone).
+one program fuses them, backward and optimiser included (about 1.5x the steps of compiling the loss alone,
+``benchmarks/minibatch_steps.py``).
 
 The compiled step reads and writes the module's own parameters and the optimiser's own state
 (``exp_avg``, ``exp_avg_sq``, ``step``) in place, so ``optimizer.state_dict()``, the LeRobot checkpoints
@@ -17,7 +18,6 @@ can stop, naming the loss, with weights that never saw the NaN.
 
 from __future__ import annotations
 
-import logging
 import math
 from collections.abc import Callable
 from typing import Any
@@ -26,15 +26,14 @@ import torch
 from torch import Tensor, nn
 from torch.func import functional_call, grad_and_value
 
-logger = logging.getLogger(__name__)
-
 LossFn = Callable[..., tuple[Tensor, dict[str, Tensor]]]
 """``loss_fn(module, *batch)``: the loss and its unweighted terms, detached."""
 
 _ADAM_HYPER = ("betas", "eps", "weight_decay", "decoupled_weight_decay")
 
 COMPILE_OPTIONS = {"cpp_wrapper": True}
-"""Inductor's C++ wrapper calls the kernels without Python in between: a step runs a few hundred."""
+"""Inductor's C++ wrapper calls the kernels without Python in between: a PPO step is about a hundred of
+them, and the Python wrapper alone took longer than the kernels."""
 
 
 class OptimiserStep:
@@ -97,7 +96,7 @@ class OptimiserStep:
         for i in self._trained:
             param = self._params[i]
             if not self.optimizer.state[param]:
-                self.optimizer.state[param] = _initial_state(param, self.optimizer.defaults["fused"])
+                self.optimizer.state[param] = _initial_state(param, self.optimizer.defaults)
             state = self.optimizer.state[param]
             params.append(param.detach())
             exp_avgs.append(state["exp_avg"])
@@ -186,10 +185,11 @@ def _adam(
     return param - (lr / bias_correction1) * exp_avg / denom, exp_avg, exp_avg_sq, step
 
 
-def _initial_state(param: Tensor, fused: bool | None) -> dict[str, Tensor]:
-    """The state ``torch.optim.Adam`` gives a parameter at its first step (fused: a step count on the
-    parameter's device)."""
-    step = torch.zeros((), dtype=torch.float32, device=param.device if fused else "cpu")
+def _initial_state(param: Tensor, defaults: dict[str, Any]) -> dict[str, Tensor]:
+    """The state ``torch.optim.Adam`` gives a parameter at its first step (fused or capturable: a step
+    count on the parameter's device)."""
+    on_device = defaults["fused"] or defaults["capturable"]
+    step = torch.zeros((), dtype=torch.float32, device=param.device if on_device else "cpu")
     return {
         "step": step,
         "exp_avg": torch.zeros_like(param, memory_format=torch.preserve_format),
