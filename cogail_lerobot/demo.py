@@ -2,6 +2,9 @@
 
 demonstrations -> LeRobotDataset -> alpha-1 training (the ``small`` budget) -> replay evaluation ->
 rerun recording of the trained policy cooperating with held-out demos, all under one output folder.
+A short run shows the trainer at work, not a robot that wins; the last stage plays the shipped alpha-1
+checkpoint (``pretrained/fetch_quest/cogail_alpha1``, trained at a larger budget) with the scripted
+human and the replayed held-out humans, prints its success and records those episodes for rerun.
 Each stage is the project's own command, so the printed lines show how to run any of them alone.
 """
 
@@ -16,6 +19,15 @@ from pathlib import Path
 import numpy as np
 from lerobot.utils.constants import OBS_STATE
 
+import cogail_lerobot
+from cogail_lerobot.evaluation.partners import PARTNER_SEED_BASE
+
+SHIPPED_CHECKPOINT = (
+    Path(cogail_lerobot.__file__).resolve().parents[1] / "pretrained" / "fetch_quest" / "cogail_alpha1"
+)
+"""The shipped alpha-1 checkpoint the demo plays (a LeRobot pretrained_model folder with a model card)."""
+STAGES = 7
+
 
 def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(prog="cogail demo", description=__doc__)
@@ -23,6 +35,18 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--recipe", default="fetch_quest", help="dataset recipe (datasets_cfg/<name>.yaml)")
     parser.add_argument("--policy", default="cogail_alpha1", help="policy preset (policies/<name>.yaml)")
     parser.add_argument("--budget", default="small", choices=("tiny", "small", "paper"), help="train budget")
+    parser.add_argument(
+        "--shipped",
+        type=Path,
+        default=SHIPPED_CHECKPOINT,
+        help="the shipped checkpoint the last stage plays (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--shipped-episodes",
+        type=int,
+        default=10,
+        help="scripted-partner episodes per strategy (default: 10)",
+    )
     args = parser.parse_args(argv)
 
     from cogail_lerobot.data.recipes import build_dataset, load_recipe, summarize
@@ -61,12 +85,60 @@ def main(argv: list[str]) -> int:
     _stage(4, "rerun recording of the policy with replayed partners", "cogail viz " + shlex.join(viz))
     _run("cogail_lerobot.viz.commands", viz)
 
-    print(f"\nDone in {time.perf_counter() - started:.0f} s. Open the recording with:\n  rerun {recording}")
+    shipped = _play_shipped(args.shipped, dataset_root, out, args.shipped_episodes)
+    print(f"\nDone in {time.perf_counter() - started:.0f} s. Open the recordings with:")
+    print(f"  rerun {recording}\n  rerun {shipped}")
     return 0
 
 
+def _play_shipped(checkpoint: Path, dataset_root: Path, out: Path, episodes: int) -> Path:
+    """The shipped checkpoint with the scripted human and the replayed held-out humans: success printed,
+    those episodes recorded; returns the recording's path."""
+    if not (checkpoint / "model.safetensors").is_file():
+        raise SystemExit(
+            f"cogail demo: no shipped checkpoint at {checkpoint} (model.safetensors missing); pass "
+            "--shipped with a pretrained_model folder."
+        )
+    partner = ["partner", f"--policy.path={checkpoint}", f"--dataset.root={dataset_root}"]
+    partner += [
+        "--partners",
+        "scripted",
+        "--episodes",
+        str(episodes),
+        f"--output_dir={out / 'shipped_partner'}",
+    ]
+    _stage(5, "the shipped alpha-1 checkpoint with the scripted human", "cogail eval " + shlex.join(partner))
+    _run("cogail_lerobot.evaluation.protocols", partner)
+
+    replay = ["replay", f"--policy.path={checkpoint}", f"--dataset.root={dataset_root}"]
+    replay.append(f"--output_dir={out / 'shipped_replay'}")
+    _stage(6, "the shipped checkpoint with the replayed held-out humans", "cogail eval " + shlex.join(replay))
+    _run("cogail_lerobot.evaluation.commands", replay)
+
+    recording = out / "shipped_rollout.rrd"
+    viz = [
+        "rollout",
+        f"--policy.path={checkpoint}",
+        "--partner",
+        "scripted",
+        "--strategy",
+        "0",
+        "1",
+        "2",
+        "3",
+    ]
+    viz += ["--episodes", "4", "--seed", str(PARTNER_SEED_BASE), "--save", str(recording)]
+    _stage(
+        7,
+        "rerun recording of the shipped checkpoint with the scripted human",
+        "cogail viz " + shlex.join(viz),
+    )
+    _run("cogail_lerobot.viz.commands", viz)
+    return recording
+
+
 def _stage(number: int, what: str, command: str) -> None:
-    print(f"\n[{number}/4] {what}\n      $ {command}", flush=True)
+    print(f"\n[{number}/{STAGES}] {what}\n      $ {command}", flush=True)
 
 
 def _run(module: str, argv: list[str]) -> None:

@@ -76,6 +76,11 @@ class GailTrainConfig(TrainPipelineConfig):
         disc_hidden: Width of the discriminator's two hidden layers.
         disc_loss: "bce" (binary cross-entropy, reward = logit; the 2D task) or "ls" (least squares to
             +1 / -1 with a Tanh output, reward = that output; the original's handover).
+        disc_code: The discriminator also reads the strategy code: ψ's code of each expert sample, the
+            episode's z of each rollout sample (the original's reads none). It then judges each code's
+            behaviour against the demonstrations ψ gives that code, so a co-policy that plays one
+            strategy for every code is told apart; pair it with ``z_prior=expert``, whose codes are the
+            ones ψ gives the demonstrations.
         disc_lr: Adam learning rate of the discriminator.
         grad_penalty: Weight of the gradient penalty (‖∇D‖ - 1)² on expert/policy interpolates.
         gamma: Discount of returns, of GAE and of the running return that scales the reward.
@@ -122,6 +127,7 @@ class GailTrainConfig(TrainPipelineConfig):
     disc_warmup_updates: int = 10
     disc_hidden: int = 64
     disc_loss: str = "bce"
+    disc_code: bool = False
     disc_lr: float = 1e-3
     grad_penalty: float = 10.0
 
@@ -177,11 +183,12 @@ class GailTrainConfig(TrainPipelineConfig):
         training_env(self.env)  # an env type the trainer cannot simulate stops here
         if self.z_prior not in Z_PRIORS:
             raise ValueError(f"`z_prior` must be one of {Z_PRIORS}, got {self.z_prior!r}.")
-        if self.z_prior == "expert" and not getattr(self.policy, "latent_dim", 0):
-            raise ValueError(
-                f"z_prior='expert' draws ψ's codes, but the {self.policy.type} policy has no strategy code "
-                "(latent_dim 0); use z_prior=stratified."
-            )
+        for option, name in ((self.z_prior == "expert", "z_prior='expert'"), (self.disc_code, "disc_code")):
+            if option and not getattr(self.policy, "latent_dim", 0):
+                raise ValueError(
+                    f"{name} reads ψ's codes, but the {self.policy.type} policy has no strategy code "
+                    "(latent_dim 0); leave it at its default."
+                )
         if self.compile_losses and cpp_compiler() is None:
             raise ValueError(
                 "compile_losses=true needs a C++ compiler for torch.compile, and none was found (set $CXX or "

@@ -1,8 +1,10 @@
 """The GAIL discriminator: tells expert (history, joint action) pairs from the co-policy's own.
 
-It never sees the strategy code z: the reward must judge behaviour, not which code produced it, so every
-z is pushed towards some expert-like behaviour. Its raw output is the (unnormalised) reward, in either of
-the original's two forms:
+The original's never sees the strategy code z: the reward judges behaviour, not which code produced it,
+so every z is pushed towards some expert-like behaviour, and nothing stops all codes from settling on
+the same one. With ``code_dim`` it also reads the code (``GailTrainConfig.disc_code``), and judges each
+code's behaviour against the demonstrations ψ gives that code. Its raw output is the (unnormalised)
+reward, in either of the original's two forms:
 
 - ``bce`` (2D-Fetch-Quest): Tanh layers to an unbounded logit trained by binary cross-entropy; the
   reward is the logit, log D/(1-D).
@@ -26,14 +28,16 @@ class Discriminator(nn.Module):
     Linear-Tanh, the original's least-squares network. Positive scores mean "looks like the expert".
     """
 
-    def __init__(self, obs_dim: int, action_dim: int, hidden: int = 64, loss: str = "bce"):
+    def __init__(self, obs_dim: int, action_dim: int, hidden: int = 64, loss: str = "bce", code_dim: int = 0):
+        """``code_dim``: the strategy code's size when the discriminator reads it (0: it does not); the
+        code then follows the history in ``obs``, which is (B, obs_dim + code_dim)."""
         super().__init__()
         if loss not in DISC_LOSSES:
             raise ValueError(f"Unknown discriminator loss {loss!r}; choose one of {DISC_LOSSES}.")
-        self.loss = loss
+        self.loss, self.code_dim = loss, code_dim
         activation = nn.Tanh if loss == "bce" else nn.ReLU
         layers = [
-            nn.Linear(obs_dim + action_dim, hidden),
+            nn.Linear(obs_dim + code_dim + action_dim, hidden),
             activation(),
             nn.Linear(hidden, hidden),
             activation(),

@@ -178,12 +178,17 @@ def update_discriminator(
     epochs: int,
     batch_size: int,
     generator: torch.Generator,
+    expert_codes: Tensor | None = None,
 ) -> dict[str, float]:
     """``epochs`` passes of paired expert / rollout minibatches (as many pairs as the smaller side has).
 
-    ``step`` is the discriminator's optimiser step (``LoopSteps``).
+    ``step`` is the discriminator's optimiser step (``LoopSteps``). ``expert_codes`` (M, d) are given to
+    a discriminator that reads the strategy code (``disc_code``): ψ's codes of the expert samples, while
+    each rollout sample carries its episode's z.
     """
-    obs, actions = rollout.flat("obs"), rollout.flat("actions")
+    obs, actions = discriminator_obs(rollout, expert_codes is not None), rollout.flat("actions")
+    if expert_codes is not None:
+        expert = ExpertData(torch.cat([expert.obs, expert_codes], dim=1), expert.actions, expert.labels)
     size = min(batch_size, len(obs), len(expert))
     pairs = min(len(obs), len(expert)) // size
     logs = defaultdict(list)
@@ -203,12 +208,27 @@ def update_discriminator(
     return {name: torch.stack(values).mean().item() for name, values in logs.items()}
 
 
+def discriminator_obs(rollout: Rollout, with_codes: bool) -> Tensor:
+    """(T*N, K*S [+ d]) what the discriminator reads of the rollout besides the action: the histories,
+    followed by each episode's z when it reads the strategy code."""
+    obs = rollout.flat("obs")
+    return torch.cat([obs, rollout.flat("z")], dim=1) if with_codes else obs
+
+
 @torch.no_grad()
-def discriminator_reward(disc: Discriminator, rollout: Rollout, scaler: ReturnScaler) -> Tensor:
+def expert_codes(policy: CogailPolicy, expert: ExpertData) -> Tensor:
+    """(M, d) ψ's codes of the expert samples, as a code-reading discriminator pairs them with the data."""
+    return policy.model.psi(expert.obs, expert.actions[:, : policy.config.human_action_dim])
+
+
+@torch.no_grad()
+def discriminator_reward(
+    disc: Discriminator, rollout: Rollout, scaler: ReturnScaler, with_codes: bool = False
+) -> Tensor:
     """(T, N) rewards: the discriminator's raw score of every rollout sample (the logit log D/(1-D) of
     the BCE discriminator, the bounded output of the least-squares one), scaled by the return's spread."""
     steps, n = rollout.values.shape
-    scores = disc(rollout.flat("obs"), rollout.flat("actions")).view(steps, n)
+    scores = disc(discriminator_obs(rollout, with_codes), rollout.flat("actions")).view(steps, n)
     scaled = scaler(scores.cpu().double().numpy(), rollout.done.cpu().numpy())
     return torch.from_numpy(scaled).to(rollout.values.device)
 
@@ -523,8 +543,11 @@ def _one_update(
     clock = time.perf_counter()
     warmup = state.update < cfg.disc_warmup_updates
     epochs = cfg.disc_warmup_epochs if warmup else cfg.disc_epochs
-    disc_info = update_discriminator(steps.discriminator, rollout, expert, epochs, cfg.batch_size, generator)
-    rollout.rewards = discriminator_reward(state.disc, rollout, state.scaler)
+    codes = expert_codes(policy, expert) if cfg.disc_code else None
+    disc_info = update_discriminator(
+        steps.discriminator, rollout, expert, epochs, cfg.batch_size, generator, codes
+    )
+    rollout.rewards = discriminator_reward(state.disc, rollout, state.scaler, cfg.disc_code)
     took["discriminator"] = time.perf_counter() - clock
 
     clock = time.perf_counter()
@@ -645,7 +668,9 @@ def build_discriminator_and_optimizers(
 ) -> tuple[Discriminator, dict[str, torch.optim.Optimizer]]:
     """The discriminator on the policy's device, and the ``policy`` and ``discriminator`` optimisers."""
     config = policy.config
-    disc = Discriminator(config.history * config.state_dim, config.action_dim, cfg.disc_hidden, cfg.disc_loss)
+    code_dim = config.latent_dim if cfg.disc_code else 0
+    obs_dim = config.history * config.state_dim
+    disc = Discriminator(obs_dim, config.action_dim, cfg.disc_hidden, cfg.disc_loss, code_dim)
     disc.to(policy.model.log_std.device)
     optimizers = {
         "policy": _build_optimizer(cfg.optimizer, policy.get_optim_params()),

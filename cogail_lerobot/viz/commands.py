@@ -205,6 +205,7 @@ def _rollout(args: argparse.Namespace, policy, root: Path | None) -> str:
         check_policy,
         co_policy,
         discriminator_config,
+        discriminator_reads_code,
         find_discriminator,
         load_discriminator,
         record_rollouts,
@@ -232,7 +233,9 @@ def _rollout(args: argparse.Namespace, policy, root: Path | None) -> str:
     disc = None
     if disc_path is not None:
         loss, hidden = discriminator_config(args.policy_path)
-        disc = load_discriminator(disc_path, sizes.history * sizes.state_dim, sizes.action_dim, loss, hidden)
+        code_dim = co_policy(policy).config.latent_dim if discriminator_reads_code(args.policy_path) else 0
+        obs_dim = sizes.history * sizes.state_dim
+        disc = load_discriminator(disc_path, obs_dim, sizes.action_dim, loss, hidden, code_dim)
         disc.to(co_policy(policy).model.log_std.device)
     episodes = run_rollouts(
         policy,

@@ -199,8 +199,19 @@ def discriminator_config(policy_path: Path) -> tuple[str, int | None]:
     return config.get("disc_loss", "bce"), config.get("disc_hidden")
 
 
+def discriminator_reads_code(policy_path: Path) -> bool:
+    """Whether the run's discriminator also reads the strategy code (its ``disc_code``)."""
+    path = Path(policy_path) / TRAIN_CONFIG_NAME
+    return path.is_file() and bool(json.loads(path.read_text()).get("disc_code", False))
+
+
 def load_discriminator(
-    path: Path, obs_dim: int, action_dim: int, loss: str = "bce", hidden: int | None = None
+    path: Path,
+    obs_dim: int,
+    action_dim: int,
+    loss: str = "bce",
+    hidden: int | None = None,
+    code_dim: int = 0,
 ) -> nn.Module:
     """The trainer's discriminator of ``loss`` from its safetensors weights; the hidden width is read from
     them and must match ``hidden`` (the run's ``disc_hidden``) when given."""
@@ -213,19 +224,20 @@ def load_discriminator(
         )
     weights = load_file(path)
     first = weights.get("net.0.weight")
-    if first is None or first.shape[1] != obs_dim + action_dim:
+    if first is None or first.shape[1] != obs_dim + code_dim + action_dim:
         shape = None if first is None else tuple(first.shape)
+        code = f", strategy code ({code_dim})" if code_dim else ""
         raise ValueError(
             f"{path} is not a discriminator for this policy: its first layer has shape {shape}, but the "
-            f"policy's history and joint action make {obs_dim + action_dim} inputs. Pass the discriminator "
-            "saved with this checkpoint."
+            f"policy's history{code} and joint action make {obs_dim + code_dim + action_dim} inputs. Pass "
+            "the discriminator saved with this checkpoint."
         )
     if hidden is not None and first.shape[0] != hidden:
         raise ValueError(
             f"{path} has {first.shape[0]} hidden units, but the run's train_config.json says disc_hidden="
             f"{hidden}. Pass the discriminator saved with this checkpoint."
         )
-    disc = Discriminator(obs_dim, action_dim, hidden=first.shape[0], loss=loss)
+    disc = Discriminator(obs_dim, action_dim, hidden=first.shape[0], loss=loss, code_dim=code_dim)
     disc.load_state_dict(weights)
     return disc.eval()
 
@@ -479,7 +491,8 @@ def play_rollouts(
             if has_strategies:
                 rec_strategy[t] = partner.strategies
         if discriminator is not None:
-            rec_reward[t] = discriminator(obs, joint).cpu().numpy()
+            seen = torch.cat([obs, z], dim=1) if getattr(discriminator, "code_dim", 0) else obs
+            rec_reward[t] = discriminator(seen, joint).cpu().numpy()
         actions = joint.cpu().numpy()
         rec_states[t], rec_actions[t] = history.buffer[:, -s:], actions
         rec_z[t], rec_psi[t] = z.cpu().numpy(), estimate.cpu().numpy()

@@ -216,3 +216,32 @@ def test_psi_code_cloning_and_the_expert_prior_train_and_save_their_settings(tin
 def test_the_expert_prior_without_a_code_is_refused(tiny_args, tmp_path, capsys):
     assert commands.main(tiny_args("z_prior=expert", policy="ma_gail")) == commands.EXIT_BAD_INPUT
     assert "z_prior='expert'" in capsys.readouterr().err
+
+
+def test_a_code_reading_discriminator_trains_and_viz_scores_its_rollouts(tiny_args, tmp_path):
+    from cogail_lerobot.viz.commands import main as viz_main
+
+    args = tiny_args(
+        "policy.bc_code=psi", "z_prior=expert", "disc_code=true", policy="cogail_alpha1", out="dc"
+    )
+    assert commands.main(args) == 0
+    state = tmp_path / "dc" / "checkpoints" / "last"
+    weights = load_file(state / "training_state" / "discriminator.safetensors")
+    assert weights["net.0.weight"].shape[1] == 10 * 10 + 2 + 4  # history, code, joint action
+    model = state / "pretrained_model"
+    assert (
+        viz_main(
+            [
+                "rollout",
+                f"--policy.path={model}",
+                "--episodes",
+                "1",
+                "--max_steps",
+                "5",
+                "--save",
+                str(tmp_path / "r.rrd"),
+            ]
+        )
+        == 0
+    )
+    assert (tmp_path / "r.rrd").stat().st_size > 0
