@@ -53,6 +53,12 @@ def main(argv: list[str]) -> int:
     from cogail_lerobot.data.writer import load_split
     from cogail_lerobot.envs.fetch_quest.render import render_episode_png
 
+    # Checked first: a missing checkpoint should stop the demo before minutes of work, not after.
+    if not (args.shipped / "model.safetensors").is_file():
+        raise SystemExit(
+            f"cogail demo: no shipped checkpoint at {args.shipped} (model.safetensors missing); pass "
+            "--shipped with a pretrained_model folder."
+        )
     out = args.output_dir.resolve()
     dataset_root, train_dir = out / "dataset", out / "train"
     started = time.perf_counter()
@@ -94,11 +100,6 @@ def main(argv: list[str]) -> int:
 def _play_shipped(checkpoint: Path, dataset_root: Path, out: Path, episodes: int) -> Path:
     """The shipped checkpoint with the scripted human and the replayed held-out humans: success printed,
     those episodes recorded; returns the recording's path."""
-    if not (checkpoint / "model.safetensors").is_file():
-        raise SystemExit(
-            f"cogail demo: no shipped checkpoint at {checkpoint} (model.safetensors missing); pass "
-            "--shipped with a pretrained_model folder."
-        )
     partner = ["partner", f"--policy.path={checkpoint}", f"--dataset.root={dataset_root}"]
     partner += [
         "--partners",

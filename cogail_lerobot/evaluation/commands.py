@@ -94,7 +94,13 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, FileNotFoundError, KeyError) as error:
         print(f"cogail eval {args.protocol}: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    print(f"replay success {report['success_rate']:.3f} over {report['num_episodes']} episodes -> {path}")
+    by_strategy = report.get("success_rate_by_strategy", {})
+    per = (
+        f" (per strategy: {', '.join(f'{s} {v:.2f}' for s, v in by_strategy.items())})" if by_strategy else ""
+    )
+    print(
+        f"replay success {report['success_rate']:.3f} over {report['num_episodes']} episodes{per} -> {path}"
+    )
     return 0
 
 

@@ -78,6 +78,8 @@ class ReplayResult:
     """(E,) length of each replayed demo."""
     roles: np.ndarray
     """(E,) role label of each replayed demo."""
+    strategies: np.ndarray | None = None
+    """(E,) strategy label of each replayed demo, where known."""
 
     @property
     def success_rate(self) -> float:
@@ -91,13 +93,19 @@ class ReplayResult:
             | {"demo_length": int(d)}
             for i, r, s, n, d in columns
         ]
-        by_role = {str(r): float(self.success[self.roles == r].mean()) for r in np.unique(self.roles)}
-        return {
+        report = {
             "success_rate": self.success_rate,
-            "success_rate_by_role": by_role,
-            "num_episodes": len(episodes),
-            "episodes": episodes,
+            "success_rate_by_role": _rate_by(self.roles, self.success),
         }
+        if self.strategies is not None:
+            for episode, strategy in zip(episodes, self.strategies, strict=True):
+                episode["strategy"] = int(strategy)
+            report["success_rate_by_strategy"] = _rate_by(self.strategies, self.success)
+        return report | {"num_episodes": len(episodes), "episodes": episodes}
+
+
+def _rate_by(groups: np.ndarray, success: np.ndarray) -> dict[str, float]:
+    return {str(g): float(success[groups == g].mean()) for g in np.unique(groups)}
 
 
 def load_demo_actions(dataset: LeRobotDataset, episodes: Sequence[int]) -> list[np.ndarray]:
@@ -262,7 +270,7 @@ def replay_with(
     n = len(demos)
     demo_lengths = np.array([len(a) for a in demos.actions], dtype=np.int64)
     success, lengths = np.zeros(n, dtype=bool), np.zeros(n, dtype=np.int64)
-    result = ReplayResult(success, lengths, demo_lengths, demos.roles.copy())
+    result = ReplayResult(success, lengths, demo_lengths, demos.roles.copy(), demos.strategies.copy())
     if n == 0:
         return result
     batch = replay_batch_size(demos.env, n, workers)

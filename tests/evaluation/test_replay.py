@@ -161,6 +161,9 @@ def test_replay_command_writes_success_rate_and_per_episode_outcomes(tmp_path, c
     assert report["success_rate"] == np.mean([e["success"] for e in report["episodes"]])
     assert report["env"] == "fetch_quest" and set(report["success_rate_by_role"]) <= {"0", "1"}
     assert all(1 <= e["length"] <= e["demo_length"] for e in report["episodes"])
+    for strategy, rate in report["success_rate_by_strategy"].items():
+        mine = [e["success"] for e in report["episodes"] if str(e["strategy"]) == strategy]
+        assert rate == np.mean(mine)
     assert "replay success" in capsys.readouterr().out
 
 
