@@ -1,6 +1,6 @@
-"""Compiled optimiser steps: when a run compiles them, and that they step as the eager reference does
-(autograd, clip_grad_norm_, torch.optim.Adam): same start, same minibatches, same gradients, updates and
-optimiser state."""
+"""Compiled loop steps: when a run compiles them, that the optimiser steps step as the eager reference
+does (autograd, clip_grad_norm_, torch.optim.Adam: same start, same minibatches, same gradients, updates
+and optimiser state), and that the rollout samples the actions eager code does."""
 
 from __future__ import annotations
 
@@ -18,7 +18,12 @@ from cogail_lerobot.gail.discriminator import discriminator_loss
 from cogail_lerobot.gail.expert import ExpertData
 from cogail_lerobot.gail.optim_step import OptimiserStep
 from cogail_lerobot.gail.presets import expand_short_form
-from cogail_lerobot.gail.trainer import build_discriminator_and_optimizers, ppo_minibatch_loss
+from cogail_lerobot.gail.trainer import (
+    LoopSteps,
+    build_discriminator_and_optimizers,
+    ppo_minibatch_loss,
+    sample_actions,
+)
 from cogail_lerobot.policies import CogailAlpha1Config, MaGailConfig
 from cogail_lerobot.policies.cogail_alpha1.modeling_cogail_alpha1 import CogailAlpha1Policy
 from cogail_lerobot.policies.ma_gail.modeling_ma_gail import MaGailPolicy
@@ -177,3 +182,16 @@ def test_compiled_discriminator_step_matches_autograd_and_adam(tmp_path, env, di
     assert disc.loss == disc_loss
     loss = partial(discriminator_loss, penalty_weight=cfg.grad_penalty)
     assert_same_steps(disc, optimizers["discriminator"], loss, None, disc_batches(STEPS))
+
+
+def test_compiled_rollout_step_samples_the_eager_actions_log_probabilities_and_values(tmp_path):
+    cfg, policy, disc, optimizers = setup(tmp_path, "cogail_alpha1", "env=fetch_quest")
+    act = LoopSteps.build(cfg, policy, disc, optimizers, compiled=True).rollout
+    gen = torch.Generator().manual_seed(3)
+    obs, z = torch.rand(20, HISTORY * STATE_DIM, generator=gen), torch.rand(20, 2, generator=gen) * 2 - 1
+    noise = torch.randn(20, ACTION_DIM, generator=gen)
+    with torch.no_grad():
+        for fast, eager in zip(
+            act(policy, obs, z, noise), sample_actions(policy, obs, z, noise), strict=True
+        ):
+            torch.testing.assert_close(fast, eager, rtol=1e-5, atol=1e-6)
