@@ -17,6 +17,7 @@ COMMANDS = {
     "reproduce": ("cogail_lerobot.reproduce.commands", "the paper's experiments: runs, figures, reports"),
     "viz": ("cogail_lerobot.viz.commands", "rerun recordings: dataset episodes, rollouts, strategy space"),
     "role-detector": ("cogail_lerobot.role_detection.commands", "alpha-2: role detector and role switch"),
+    "push": ("cogail_lerobot.hub", "share a checkpoint folder on the Hugging Face Hub as it is"),
 }
 
 
