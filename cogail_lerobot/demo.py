@@ -129,6 +129,7 @@ def _play_shipped(checkpoint: Path, dataset_root: Path, out: Path, episodes: int
         "3",
     ]
     viz += ["--episodes", "4", "--seed", str(PARTNER_SEED_BASE), "--save", str(recording)]
+    viz += ["--png", str(out / "shipped_pictures")]
     _stage(
         7,
         "rerun recording of the shipped checkpoint with the scripted human",

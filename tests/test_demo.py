@@ -32,6 +32,9 @@ def test_demo_builds_trains_evaluates_and_records(tmp_path, capsys):
     assert set(shipped["partners"]["scripted"]["strategy"]) == {"0", "1", "2", "3"}
     assert "partner success: self-play" in printed
     assert json.loads((out / "shipped_replay" / "replay_eval.json").read_text())["num_episodes"] == 4
+    assert sorted(p.name for p in (out / "shipped_pictures").iterdir()) == [
+        f"rollout_{i}.png" for i in range(4)
+    ]
     shipped_entities = {
         chunk.entity_path for chunk in RrdReader(out / "shipped_rollout.rrd").store().stream()
     }

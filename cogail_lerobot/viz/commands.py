@@ -115,6 +115,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="discriminator weights whose logit is logged as the reward (default: the GAIL checkpoint's own, "
         "CKPT/../training_state/discriminator.safetensors, when present)",
     )
+    rollout.add_argument(
+        "--png",
+        type=Path,
+        metavar="DIR",
+        help="Fetch-Quest: also draw each episode (both agents' paths over its last frame) to "
+        "DIR/rollout_<i>.png",
+    )
     _add_output(rollout)
 
     latent = commands.add_parser(
@@ -214,6 +221,8 @@ def _rollout(args: argparse.Namespace, policy, root: Path | None) -> str:
 
     if args.role is not None and args.env != "handover":
         raise ValueError(f"--role picks the handover's giver; --env {args.env} has no roles. Drop --role.")
+    if args.png is not None and args.env != "fetch_quest":
+        raise ValueError(f"--png draws Fetch-Quest's 2D level; --env {args.env} has none. Drop --png.")
     if args.role is not None and args.partner == "replay":
         raise ValueError("--role is each replayed demo's own (its role label); drop --role.")
     if args.strategies is not None and args.partner != "scripted":
@@ -263,8 +272,21 @@ def _rollout(args: argparse.Namespace, policy, root: Path | None) -> str:
         describe["env"] = args.env
     app_id = f"cogail_viz/rollout/{env_tag}{config.type}/{args.partner}"
     record_rollouts(episodes, output, app_id, describe, fps, args.env)
+    if args.png is not None:
+        _draw_episodes(episodes, args.png)
     wins = sum(e.success for e in episodes)
     return _done(f"{len(episodes)} rollout(s) with partner {args.partner}, {wins} successful", path)
+
+
+def _draw_episodes(episodes, folder: Path) -> None:
+    """One picture per Fetch-Quest rollout: the agents' paths over the episode's last frame."""
+    from cogail_lerobot.envs.fetch_quest.render import render_episode_png
+
+    folder.mkdir(parents=True, exist_ok=True)
+    for i, episode in enumerate(episodes):
+        outcome = "won" if episode.success else episode.ended_by
+        path = render_episode_png(episode.states, folder / f"rollout_{i}.png")
+        print(f"drew rollout {i} ({outcome}) -> {path}")
 
 
 def _replay_demos(args: argparse.Namespace, root: Path | None) -> tuple[list[ReplayDemo], float]:

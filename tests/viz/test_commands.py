@@ -50,3 +50,19 @@ def test_rerun_verifies_every_kind_of_recording(make_tiny_dataset, make_checkpoi
     rerun = Path(sys.executable).with_name("rerun")
     result = subprocess.run([str(rerun), "rrd", "verify", *map(str, files)], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
+
+
+def test_rollout_png_draws_one_picture_per_episode_and_is_refused_on_the_handover(
+    make_checkpoint, tmp_path, capsys
+):
+    ckpt = make_checkpoint(history=3)
+    pictures = tmp_path / "pictures"
+    argv = ["rollout", "--policy.path", str(ckpt), "--partner", "scripted", "--episodes", "2"]
+    argv += ["--max_steps", "20", "--save", str(tmp_path / "r.rrd"), "--png", str(pictures)]
+    assert commands.main(argv) == 0
+    assert sorted(p.name for p in pictures.iterdir()) == ["rollout_0.png", "rollout_1.png"]
+    assert (pictures / "rollout_0.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "drew rollout 1" in capsys.readouterr().out
+    handover = ["rollout", "--policy.path", str(ckpt), "--env", "handover", "--png", str(pictures)]
+    assert commands.main(handover) == 2
+    assert "--png draws Fetch-Quest" in capsys.readouterr().err
