@@ -26,7 +26,8 @@ from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
 # Why an episode that reached the step cap (the only way to fail in 2D-Fetch-Quest) failed, the first
 # that applies. A scripted partner waits for the robot, so each names what the robot left undone.
 PARTNER_NO_DIAMOND = "partner_never_held_a_diamond"
-"""The human never got into its pocket: the robot never stood on the button that opens its door."""
+"""The human never held a diamond: the robot never stood on the button that opens the human's door,
+or, where the robot fetches first, never fetched its own diamond, which the human waits for."""
 ROBOT_NO_DIAMOND = "robot_never_held_a_diamond"
 """The human fetched its diamond, the robot never got its own."""
 SAME_DIAMOND = "both_held_the_same_diamond"
