@@ -46,6 +46,8 @@ PARTNER_TITLES = {SELFPLAY: "self-play", "bc": "BC human (held-out)", "scripted"
 SHORT_TITLES = {SELFPLAY: "self-play", "bc": "BC human", "scripted": "scripted"}
 DIVERSITY_CODES = 64
 """Codes of the self-play grid the diversity measure plays (8 x 8 for the 2-D code)."""
+DIVERSITY_SPAN = 0.9
+"""The grid covers [-DIVERSITY_SPAN, DIVERSITY_SPAN] on every axis of the code."""
 EXAMPLES_PER_CAUSE = 3
 
 
@@ -204,7 +206,7 @@ def strategy_shares(played: np.ndarray) -> dict[str, float]:
     return shares | {"none": float((played < 0).mean())}
 
 
-def code_grid(latent_dim: int, max_codes: int = DIVERSITY_CODES, span: float = 0.9) -> np.ndarray:
+def code_grid(latent_dim: int, max_codes: int = DIVERSITY_CODES, span: float = DIVERSITY_SPAN) -> np.ndarray:
     """(n, d) codes on an even grid over [-span, span]^d, as many points per axis as ``max_codes`` allows
     (8 x 8 for the 2-D code)."""
     per_axis = max(2, int(round(max_codes ** (1 / latent_dim))))
@@ -228,7 +230,7 @@ def strategy_diversity(policy: CogailPolicy, max_steps: int) -> dict:
     shares = strategy_shares(result.played_strategy)
     return {
         "codes": len(codes),
-        "span": 0.9,
+        "span": DIVERSITY_SPAN,
         "share": shares,
         "min_share": min(shares[str(s)] for s in range(NUM_STRATEGIES)),
         "success_rate": result.success_rate,
