@@ -1,7 +1,7 @@
 """The ``cogail`` command: one entry point whose sub-commands live beside the code they drive.
 
-Each sub-command module exposes ``main(argv: list[str]) -> int`` and is imported only when used, so
-``cogail --help`` stays fast.
+Each sub-command is a function ``main(argv: list[str]) -> int`` (or the one named after a colon) in a
+module imported only when used, so ``cogail --help`` stays fast.
 """
 
 from __future__ import annotations
@@ -18,6 +18,8 @@ COMMANDS = {
     "viz": ("cogail_lerobot.viz.commands", "rerun recordings: dataset episodes, rollouts, strategy space"),
     "role-detector": ("cogail_lerobot.role_detection.commands", "alpha-2: role detector and role switch"),
     "push": ("cogail_lerobot.hub", "share a checkpoint folder on the Hugging Face Hub as it is"),
+    "record": ("cogail_lerobot.humans.commands:record", "two people record demonstrations, game window"),
+    "play": ("cogail_lerobot.humans.commands:play", "play the game with a trained robot as your partner"),
 }
 
 
@@ -37,8 +39,9 @@ def main(argv: list[str] | None = None) -> int:
     if name not in COMMANDS:
         print(f"cogail: unknown command {name!r}\n\n{_usage()}", file=sys.stderr)
         return 2
-    module = importlib.import_module(COMMANDS[name][0])
-    return int(module.main(rest) or 0)
+    module_name, _, function = COMMANDS[name][0].partition(":")
+    command = getattr(importlib.import_module(module_name), function or "main")
+    return int(command(rest) or 0)
 
 
 if __name__ == "__main__":

@@ -130,8 +130,9 @@ def _to_array(surface: pygame.Surface) -> np.ndarray:
     return np.array(rows[:, : width * 3].reshape(FRAME_SHAPE))
 
 
-def render_state(state: np.ndarray, level: Level = DEFAULT_LEVEL) -> np.ndarray:
-    """Draw one 10-D frame (``layout.STATE_NAMES`` order and units) as a (500, 500, 3) uint8 RGB image."""
+def render_surface(state: np.ndarray, level: Level = DEFAULT_LEVEL) -> pygame.Surface:
+    """Draw one 10-D frame (``layout.STATE_NAMES`` order and units) on a new 500x500 surface, the form a
+    game window blits."""
     state = np.asarray(state, dtype=np.float64)
     _check_states(state, "render_state's state")
     if state.shape != (STATE_DIM,):
@@ -141,7 +142,12 @@ def render_state(state: np.ndarray, level: Level = DEFAULT_LEVEL) -> np.ndarray:
         )
     surface = _background(level, _door_state(state)).copy()
     _draw_pieces(surface, state)
-    return _to_array(surface)
+    return surface
+
+
+def render_state(state: np.ndarray, level: Level = DEFAULT_LEVEL) -> np.ndarray:
+    """Draw one 10-D frame (``layout.STATE_NAMES`` order and units) as a (500, 500, 3) uint8 RGB image."""
+    return _to_array(render_surface(state, level))
 
 
 def render_episode_png(states: np.ndarray, path: str | Path, level: Level = DEFAULT_LEVEL) -> Path:

@@ -60,6 +60,8 @@ class CogailPolicy(PreTrainedPolicy):
         """Start a new episode: clear the online history and draw a new z at the next call."""
         self._history: deque[Tensor] = deque(maxlen=self.config.history)
         self._z: Tensor | None = None
+        self.last_codes: Tensor | None = None
+        """(B, d) code the last action was chosen for: ψ's (``z_mode="infer"``) or the episode's z."""
 
     def set_z_seed(self, seed: int) -> None:
         """Reseed the generator that draws the per-episode z of ``z_mode="prior"``."""
@@ -118,7 +120,8 @@ class CogailPolicy(PreTrainedPolicy):
         self.eval()
         obs = self.history_from_batch(batch)
         if self.config.z_mode == "infer":
-            return self.model.actor(obs, self._inferred_z(batch, obs))[:, self.config.human_action_dim :]
+            self.last_codes = self._inferred_z(batch, obs)
+            return self.model.actor(obs, self.last_codes)[:, self.config.human_action_dim :]
         if self._z is None:
             self._z = uniform_codes(obs.shape[0], self.config.latent_dim, obs, self._z_generator)
         elif self._z.shape[0] != obs.shape[0]:
@@ -126,6 +129,7 @@ class CogailPolicy(PreTrainedPolicy):
                 f"The batch size changed from {self._z.shape[0]} to {obs.shape[0]} within an episode; call "
                 f"policy.reset() when the environments reset."
             )
+        self.last_codes = self._z
         return self.model.actor(obs, self._z)
 
     def _inferred_z(self, batch: dict[str, Tensor], obs: Tensor) -> Tensor:

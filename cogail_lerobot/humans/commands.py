@@ -1,0 +1,178 @@
+"""``cogail record`` (two people make demonstrations) and ``cogail play`` (a person with a trained robot).
+
+Both open the game window at the game's 10 fps. Kept episodes are saved when the session ends, however it
+ends (Esc, the window closed, the episode count reached, Ctrl-C): the dataset is rewritten beside the old
+one and swapped in, so an interruption never leaves it half-written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from cogail_lerobot.humans.controls import DEADZONE, DEFAULT_KEY_SPEED, HUMAN_KEYS, ROBOT_KEYS, ControlsError
+
+_INTERRUPTED = 130
+
+
+def _add_session_flags(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--episodes", type=int, help="end the session after this many kept episodes")
+    parser.add_argument(
+        "--strategy", type=int, choices=range(4), help="play every episode with this strategy (Space starts)"
+    )
+    parser.add_argument(
+        "--input", default="keyboard", choices=("keyboard", "joystick"), help="keyboard or game controllers"
+    )
+    parser.add_argument(
+        "--key_speed",
+        type=float,
+        default=DEFAULT_KEY_SPEED,
+        help="cells per step a held key moves (a multiple of 0.1, at most 0.9; default %(default)s)",
+    )
+    parser.add_argument(
+        "--axes", help="controller axis numbers, x,y per player (default: 0,1 and the second stick's)"
+    )
+    parser.add_argument("--deadzone", type=float, default=DEADZONE, help="stick deadzone (%(default)s)")
+    parser.add_argument("--max_steps", type=int, default=300, help="episode step cap (default %(default)s)")
+    parser.add_argument("--fps", type=float, default=10.0, help="game rate (default %(default)s, the game's)")
+    parser.add_argument(
+        "--screenshot_dir", type=Path, default=Path("."), help="where F12 saves screenshots (default: .)"
+    )
+
+
+def build_record_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="cogail record",
+        description=(
+            "Two people play 2D-Fetch-Quest (human: WASD or the first stick, robot: the arrows or the second "
+            "stick); won episodes are kept into a LeRobotDataset with strategy and role labels. Keys: 0-3 "
+            "choose the strategy and start, Enter keeps, Backspace throws away, R redoes, Esc quits."
+        ),
+    )
+    parser.add_argument("env", choices=("fetch_quest",), help="the game to record")
+    parser.add_argument("--root", type=Path, required=True, help="dataset folder (appended to if it exists)")
+    parser.add_argument("--repo_id", default="cogail/fetch_quest_recorded", help="repo id of a new dataset")
+    parser.add_argument(
+        "--heldout_every",
+        type=int,
+        default=3,
+        help="of every N episodes of a strategy the last is held out (default %(default)s)",
+    )
+    parser.add_argument("--human_keys", default=HUMAN_KEYS, help="up,left,down,right (default %(default)s)")
+    parser.add_argument("--robot_keys", default=ROBOT_KEYS, help="up,left,down,right (default %(default)s)")
+    _add_session_flags(parser)
+    return parser
+
+
+def build_play_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="cogail play",
+        description=(
+            "Play 2D-Fetch-Quest as the human (WASD or a stick) with a trained robot; the robot reads your "
+            "moves (ψ's code z, or a role switch's detected role, on the panel). Keys: 0-3 choose the "
+            "strategy you mean to play and start, Enter next episode (kept), Backspace throws away, R "
+            "replays, Esc quits."
+        ),
+    )
+    parser.add_argument("--policy.path", dest="policy_path", type=Path, required=True, help="checkpoint")
+    parser.add_argument("--policy.device", dest="device", default="cpu", help="torch device (default: cpu)")
+    parser.add_argument("--keys", default=HUMAN_KEYS, help="your keys, up,left,down,right (%(default)s)")
+    parser.add_argument("--save", type=Path, metavar="DIR", help="keep the sessions as a dataset here")
+    parser.add_argument("--rrd", type=Path, metavar="FILE", help="write the sessions as a rerun recording")
+    _add_session_flags(parser)
+    return parser
+
+
+def _session_config(args: argparse.Namespace, keep_failures: bool, need_role: bool):
+    from cogail_lerobot.humans.session import SessionConfig
+
+    return SessionConfig(
+        episodes=args.episodes,
+        strategy=args.strategy,
+        max_steps=args.max_steps,
+        fps=args.fps or None,
+        keep_failures=keep_failures,
+        need_role=need_role,
+        screenshot_dir=args.screenshot_dir,
+    )
+
+
+def _controls(args: argparse.Namespace, players: int, key_maps: tuple[str, ...]):
+    from cogail_lerobot.humans.controls import make_controls
+
+    return make_controls(players, args.input, key_maps, args.key_speed, args.axes, args.deadzone)
+
+
+def record(argv: list[str]) -> int:
+    args = build_record_parser().parse_args(argv)
+    from cogail_lerobot.humans.saving import check_destination, save_dataset
+    from cogail_lerobot.humans.session import SecondPlayer, Session
+    from cogail_lerobot.humans.window import GameWindow
+
+    try:
+        check_destination(args.root)
+        controls = _controls(args, 2, (args.human_keys, args.robot_keys))
+        config = _session_config(args, keep_failures=False, need_role=True)
+    except (ControlsError, ValueError) as error:
+        print(f"cogail record: {error}", file=sys.stderr)
+        return 2
+    window = GameWindow("cogail record: 2D-Fetch-Quest")
+    session = Session(window, controls, SecondPlayer(), config)
+    code = 0
+    try:
+        session.run()
+    except KeyboardInterrupt:
+        print("interrupted: saving the episodes kept so far", file=sys.stderr)
+        code = _INTERRUPTED
+    finally:
+        window.close()
+        if session.kept:
+            when = time.strftime("%Y-%m-%dT%H:%M:%S")
+            provenance = {"source": "recorded", "input": args.input, "time": when}
+            indices = save_dataset(args.root, session.kept, args.heldout_every, provenance, args.repo_id)
+            print(f"saved {len(indices)} episodes to {args.root} (episodes {indices[0]}..{indices[-1]})")
+        else:
+            print(f"no episode kept; {args.root} is unchanged")
+    return code
+
+
+def play(argv: list[str]) -> int:
+    args = build_play_parser().parse_args(argv)
+    from cogail_lerobot.humans.policy_robot import PolicyRobot
+    from cogail_lerobot.humans.saving import check_destination, save_dataset, save_recording
+    from cogail_lerobot.humans.session import Session
+    from cogail_lerobot.humans.window import GameWindow
+    from cogail_lerobot.policies.loading import load_policy
+
+    try:
+        if args.save is not None:
+            check_destination(args.save)
+        controls = _controls(args, 1, (args.keys,))
+        config = _session_config(args, keep_failures=True, need_role=args.save is not None)
+        robot = PolicyRobot(load_policy(args.policy_path, args.device), str(args.policy_path))
+    except (ControlsError, ValueError, FileNotFoundError) as error:
+        print(f"cogail play: {error}", file=sys.stderr)
+        return 2
+    window = GameWindow(f"cogail play: you and {robot.title}")
+    session = Session(window, controls, robot, config)
+    code = 0
+    try:
+        session.run()
+    except KeyboardInterrupt:
+        print("interrupted: saving the episodes kept so far", file=sys.stderr)
+        code = _INTERRUPTED
+    finally:
+        window.close()
+        kept = session.kept
+        won = sum(e.success for e in kept)
+        print(f"{len(kept)} episodes kept, {won} won")
+        if kept and args.save is not None:
+            provenance = {"source": "play", "policy": str(args.policy_path), "input": args.input}
+            indices = save_dataset(args.save, kept, 3, provenance, "cogail/fetch_quest_play")
+            print(f"saved {len(indices)} episodes to {args.save}")
+        if kept and args.rrd is not None:
+            describe = {"policy": str(args.policy_path), "partner": "a person"}
+            print(f"wrote {save_recording(args.rrd, kept, describe)} (open it with `rerun {args.rrd}`)")
+    return code

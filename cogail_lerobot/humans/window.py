@@ -1,0 +1,88 @@
+"""The game window people play in: the level as the renderer draws it, with a status panel beneath.
+
+The board is ``render.render_surface``'s drawing, so the window, the dataset pictures and the rerun
+scenes show the same game. The panel holds what a player needs and the board does not say: time left,
+who holds which diamond, the episode's strategy, the robot's view of it, and what the keys do now.
+Under SDL's dummy video driver the window is drawn off screen, which is how the tests run it.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from cogail_lerobot.envs.fetch_quest.layout import NUM_COLS, NUM_ROWS
+from cogail_lerobot.envs.fetch_quest.render import (
+    BACKGROUND_COLOR,
+    CELL_PX,
+    HUMAN_COLOR,
+    OUTLINE_COLOR,
+    ROBOT_COLOR,
+    render_surface,
+)
+
+os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore", UserWarning)  # pygame 2.6 warns about pkg_resources on import
+    import pygame
+
+PANEL_LINES = 5
+LINE_PX = 22
+PANEL_PX = PANEL_LINES * LINE_PX + 12
+BOARD_SIZE = (NUM_COLS * CELL_PX, NUM_ROWS * CELL_PX)
+WINDOW_SIZE = (BOARD_SIZE[0], BOARD_SIZE[1] + PANEL_PX)
+BANNER_COLORS = {"won": (90, 205, 95), "lost": (235, 95, 80), "info": (245, 245, 245)}
+
+
+class GameWindow:
+    """One pygame window; ``show`` draws a frame and its panel and flips the display."""
+
+    def __init__(self, title: str):
+        pygame.display.init()
+        self.surface = pygame.display.set_mode(WINDOW_SIZE)
+        pygame.display.set_caption(title)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # the default font is found through pkg_resources
+            pygame.font.init()
+            self.font = pygame.font.Font(None, 22)
+
+    def show(
+        self,
+        state: np.ndarray,
+        lines: Sequence[tuple[str, tuple[int, int, int]]],
+        banner: tuple[str, str] | None = None,
+    ) -> None:
+        """Draw ``state`` and the panel's ``lines`` ((text, colour) pairs); ``banner`` is (text, kind) over
+        the board, kind one of ``BANNER_COLORS``."""
+        self.surface.fill(BACKGROUND_COLOR)
+        self.surface.blit(render_surface(state), (0, 0))
+        for i, (text, color) in enumerate(lines[:PANEL_LINES]):
+            self.surface.blit(self.font.render(text, True, color), (8, BOARD_SIZE[1] + 6 + i * LINE_PX))
+        if banner is not None:
+            self._banner(*banner)
+        pygame.display.flip()
+
+    def _banner(self, text: str, kind: str) -> None:
+        label = self.font.render(text, True, BANNER_COLORS[kind])
+        box = label.get_rect(center=(BOARD_SIZE[0] // 2, BOARD_SIZE[1] // 2)).inflate(24, 16)
+        pygame.draw.rect(self.surface, BACKGROUND_COLOR, box, border_radius=6)
+        pygame.draw.rect(self.surface, OUTLINE_COLOR, box, width=2, border_radius=6)
+        self.surface.blit(label, label.get_rect(center=box.center))
+
+    def screenshot(self, path: str | Path) -> Path:
+        """Save what the window shows now as a PNG."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        pygame.image.save(self.surface, str(path))
+        return path
+
+    def close(self) -> None:
+        pygame.display.quit()
+
+
+AGENT_COLORS = (HUMAN_COLOR, ROBOT_COLOR)
+"""Panel text about the human is drawn in its colour, about the robot in the robot's."""
