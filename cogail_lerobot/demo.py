@@ -19,12 +19,10 @@ from pathlib import Path
 import numpy as np
 from lerobot.utils.constants import OBS_STATE
 
-import cogail_lerobot
 from cogail_lerobot.evaluation.partners import PARTNER_SEED_BASE
+from cogail_lerobot.resources import resource
 
-SHIPPED_CHECKPOINT = (
-    Path(cogail_lerobot.__file__).resolve().parents[1] / "pretrained" / "fetch_quest" / "cogail_alpha1"
-)
+SHIPPED_CHECKPOINT = resource("pretrained", "fetch_quest", "cogail_alpha1")
 """The shipped alpha-1 checkpoint the demo plays (a LeRobot pretrained_model folder with a model card)."""
 STAGES = 7
 

@@ -1,6 +1,6 @@
 """Dataset recipes: a small yaml file says where the demonstrations come from, how many, and the split.
 
-A recipe is looked up by name in the repository's ``datasets_cfg/`` folder or given as a path. Three
+A recipe is looked up by name in the shipped ``datasets_cfg/`` folder or given as a path. Three
 sources exist:
 
 - ``scripted``: the project's Fetch-Quest demonstrators (``cogail_lerobot.experts.fetch_quest``), with
@@ -28,13 +28,13 @@ from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.utils import constants
 
-import cogail_lerobot
 from cogail_lerobot.data.episode import Episode
 from cogail_lerobot.data.writer import load_metadata, write_dataset
 from cogail_lerobot.envs.fetch_quest.layout import ACTION_NAMES, MAX_STEPS, STATE_NAMES
+from cogail_lerobot.resources import resource
 
-RECIPES_DIR = Path(cogail_lerobot.__file__).resolve().parents[1] / "datasets_cfg"
-"""The repository's recipe folder; ``load_recipe`` resolves bare names against it."""
+RECIPES_DIR = resource("datasets_cfg")
+"""The shipped recipe folder (``datasets_cfg/``); ``load_recipe`` resolves bare names against it."""
 SOURCES = ("scripted", "original", "handover_scripted")
 SCRIPTED_SOURCES = ("scripted", "handover_scripted")
 SEED_BLOCK = 1_000_000

@@ -23,11 +23,11 @@ from pathlib import Path
 
 import yaml
 
-import cogail_lerobot
 from cogail_lerobot.gail.simulators import FETCH_QUEST_ENV, HANDOVER_ENV
+from cogail_lerobot.resources import resource
 
-POLICY_PRESETS_DIR = Path(cogail_lerobot.__file__).resolve().parents[1] / "policies"
-"""The repository's policy presets: ``policies/<name>.yaml``, flat policy config fields plus ``type``."""
+POLICY_PRESETS_DIR = resource("policies")
+"""The shipped policy presets: ``policies/<name>.yaml``, flat policy config fields plus ``type``."""
 
 
 @dataclass(frozen=True)

@@ -16,10 +16,10 @@ from pathlib import Path
 
 import yaml
 
-import cogail_lerobot
+from cogail_lerobot.resources import resource
 
-EXPERIMENTS_DIR = Path(cogail_lerobot.__file__).resolve().parents[1] / "eval"
-"""The repository's experiment recipes; ``load_experiment`` resolves bare names against it."""
+EXPERIMENTS_DIR = resource("eval")
+"""The shipped experiment recipes (``eval/``); ``load_experiment`` resolves bare names against it."""
 BUDGET_NAMES = ("tiny", "small", "medium", "paper")
 """tiny: seconds (tests); small: minutes; medium: about half an hour on a 2-core machine; paper."""
 REFERENCES = ("", "scripted_replay")

@@ -1,0 +1,49 @@
+"""The shipped folders are found through one helper, in a checkout as in an installed package."""
+
+from __future__ import annotations
+
+import os
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from cogail_lerobot.data.recipes import RECIPES_DIR
+from cogail_lerobot.demo import SHIPPED_CHECKPOINT
+from cogail_lerobot.gail.presets import POLICY_PRESETS_DIR
+from cogail_lerobot.reproduce.recipes import EXPERIMENTS_DIR
+from cogail_lerobot.resources import FOLDERS, resource
+
+REPO = Path(__file__).resolve().parents[1]
+LINKS = REPO / "cogail_lerobot" / "resources"
+
+
+def test_every_lookup_finds_its_shipped_folder():
+    assert resource("policies", "cogail_alpha1.yaml").is_file()
+    assert resource("datasets_cfg", "fetch_quest_tiny.yaml").is_file()
+    assert resource("eval", "fig6.yaml").is_file()
+    assert resource("pretrained", "fetch_quest", "cogail_alpha1", "model.safetensors").is_file()
+    assert resource("policies") == POLICY_PRESETS_DIR
+    assert resource("datasets_cfg") == RECIPES_DIR
+    assert resource("eval") == EXPERIMENTS_DIR
+    assert resource("pretrained", "fetch_quest", "cogail_alpha1") == SHIPPED_CHECKPOINT
+
+
+def test_in_a_checkout_the_shipped_folders_are_the_repository_folders():
+    # An editable install reads the repository's own files: an edited preset shows without reinstalling.
+    for folder in FOLDERS:
+        assert resource(folder) == REPO / folder
+
+
+def test_each_shipped_folder_is_linked_and_packaged():
+    package_data = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]
+    for folder in FOLDERS:
+        assert os.readlink(LINKS / folder) == f"../../{folder}", folder
+        assert f"{folder}/**/*" in package_data["cogail_lerobot.resources"], folder
+
+
+def test_a_missing_resource_is_named_in_the_error():
+    with pytest.raises(FileNotFoundError, match="'policies/no_such_preset.yaml'"):
+        resource("policies", "no_such_preset.yaml")
+    with pytest.raises(FileNotFoundError, match="'configs'.*ships policies, datasets_cfg, eval, pretrained"):
+        resource("configs")
