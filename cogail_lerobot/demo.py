@@ -92,6 +92,8 @@ def main(argv: list[str]) -> int:
     shipped = _play_shipped(args.shipped, dataset_root, out, args.shipped_episodes)
     print(f"\nDone in {time.perf_counter() - started:.0f} s. Open the recordings with:")
     print(f"  rerun {recording}\n  rerun {shipped}")
+    print("Play with the shipped robot yourself (a window; WASD moves you):")
+    print(f"  cogail play --policy.path {args.shipped}")
     return 0
 
 

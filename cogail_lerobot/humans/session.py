@@ -199,11 +199,12 @@ class Session:
             self._start(self.config.strategy)
 
     def _start(self, strategy: int) -> None:
-        self._strategy, self._phase, self._notice = strategy, "play", ""
         self._states = [self.sim.reset()[0]]
         self._actions: list[np.ndarray] = []
         self._traces: list[dict[str, np.ndarray]] = []
         self.teammate.reset()
+        self._strategy, self._notice = strategy, ""
+        self._phase = "play"  # last: whatever reads the session sees a complete episode start
 
     def _play(self, pressed: list[int]) -> None:
         if pygame.K_BACKSPACE in pressed:

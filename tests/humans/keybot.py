@@ -3,7 +3,8 @@
 Tests drive the record and play windows with it, through synthetic pygame events or real key strokes
 (xdotool under Xvfb), so a whole won episode goes through the same input path a person's does. Each
 agent walks a waypoint list, one key per axis, and waits where the game makes it wait: at a door until
-the partner stands on its button, on a button until the partner is out of the pocket behind it.
+the partner stands on its button, on a button until the partner has its diamond and is out of the pocket.
+The waits read the game, not the partner's plan, so one agent of the bot also plays beside a policy.
 """
 
 from __future__ import annotations
@@ -28,9 +29,8 @@ DIRECTIONS = ("up", "left", "down", "right")
 class Leg:
     target: tuple[float, float]
     wait_for: str = ""
-    """Before leaving ``target``: "door" (own door open), "partner_out" / "partner_back" (partner done)."""
-    mark: str = ""
-    """Set this agent's mark when the leg is done (read by the partner's waits)."""
+    """Before leaving ``target``: "door" (its door open) or "partner" (the partner holds a diamond outside
+    the pockets)."""
 
 
 def plan(diamond: int, first: bool) -> list[Leg]:
@@ -40,14 +40,13 @@ def plan(diamond: int, first: bool) -> list[Leg]:
         Leg(HUB),
         Leg(APPROACH[diamond], wait_for="door"),
         Leg(POCKET[diamond]),
-        Leg(APPROACH[diamond], mark="out"),
+        Leg(APPROACH[diamond]),
     ]
     if first:
         # Straight on to the button, not through the hub the partner crosses: an agent that passes a
         # carried diamond takes hold of it too.
-        return [*fetch, Leg(BUTTON[other], wait_for="partner_back"), Leg(FLAG[diamond])]
-    back = Leg(APPROACH[diamond], mark="back")
-    return [Leg(HUB), Leg(BUTTON[other], wait_for="partner_out"), *fetch[:3], back, Leg(FLAG[diamond])]
+        return [*fetch, Leg(BUTTON[other], wait_for="partner"), Leg(FLAG[diamond])]
+    return [Leg(HUB), Leg(BUTTON[other], wait_for="partner"), *fetch, Leg(FLAG[diamond])]
 
 
 class KeyBot:
@@ -59,32 +58,38 @@ class KeyBot:
         human_first = strategy % 2 == 0
         self.plans = [plan(human_diamond, human_first), plan(1 - human_diamond, not human_first)]
         self.legs = [0, 0]
-        self.marks: list[set[str]] = [set(), set()]
 
     def keys(self, state: np.ndarray) -> list[set[str]]:
         """The directions each agent holds for the next step of ``state`` (10,)."""
-        cells = np.asarray(state[:4], np.float64).reshape(2, 2) * 10.0
+        cells = np.asarray(state[:8], np.float64).reshape(4, 2) * 10.0
+        agents, diamonds = cells[:2], {1: cells[2], 0: cells[3]}  # the state lists D1 before D0
         doors_open = {0: state[9] > 0.5, 1: state[8] > 0.5}
-        return [self._agent_keys(agent, cells[agent], doors_open) for agent in (0, 1)]
+        done = [_holds_outside(agents[a], diamonds) for a in (0, 1)]
+        return [self._agent_keys(a, agents[a], doors_open, done[1 - a]) for a in (0, 1)]
 
-    def _agent_keys(self, agent: int, position: np.ndarray, doors_open: dict[int, bool]) -> set[str]:
-        legs, partner = self.plans[agent], 1 - agent
+    def _agent_keys(self, agent: int, position: np.ndarray, doors_open: dict[int, bool], partner_done: bool):
+        legs = self.plans[agent]
         while self.legs[agent] < len(legs):
             leg = legs[self.legs[agent]]
             gap = np.asarray(leg.target) - position
             if np.abs(gap).max() > 0.05:
                 return _towards(gap)
-            door = next(d for d in APPROACH if APPROACH[d] == leg.target) if leg.wait_for == "door" else 0
-            if leg.wait_for == "door" and not doors_open[door]:
+            if (
+                leg.wait_for == "door"
+                and not doors_open[next(d for d in APPROACH if APPROACH[d] == leg.target)]
+            ):
                 return set()
-            if leg.wait_for == "partner_out" and "out" not in self.marks[partner]:
+            if leg.wait_for == "partner" and not partner_done:
                 return set()
-            if leg.wait_for == "partner_back" and "back" not in self.marks[partner]:
-                return set()
-            if leg.mark:
-                self.marks[agent].add(leg.mark)
             self.legs[agent] += 1
         return set()
+
+
+def _holds_outside(position: np.ndarray, diamonds: dict[int, np.ndarray]) -> bool:
+    """Whether an agent at ``position`` holds a diamond (within 0.15 of it) and is past its pocket's door."""
+    holds = any(np.abs(position - d).max() < 0.15 for d in diamonds.values())
+    outside = all(np.abs(position - np.asarray(p)).max() > 1.05 for p in POCKET.values())
+    return holds and outside
 
 
 def _towards(gap: np.ndarray) -> set[str]:

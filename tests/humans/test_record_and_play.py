@@ -11,6 +11,7 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from cogail_lerobot.data.schema import ROLE_LABEL, STRATEGY_LABEL
 from cogail_lerobot.data.writer import load_metadata, load_split, open_dataset, write_dataset
+from cogail_lerobot.demo import SHIPPED_CHECKPOINT
 from cogail_lerobot.gail import commands as train_commands
 from cogail_lerobot.humans import commands, session
 from cogail_lerobot.humans.policy_robot import PolicyRobot
@@ -20,7 +21,7 @@ from cogail_lerobot.policies.loading import load_policy
 
 from .drivers import BotDriver, Ticks, press
 
-SHIPPED = Path(__file__).resolve().parents[2] / "pretrained" / "fetch_quest" / "cogail_alpha1"
+SHIPPED = SHIPPED_CHECKPOINT
 
 
 @pytest.fixture
@@ -184,6 +185,15 @@ def test_the_played_robot_acts_as_its_policy_does_and_shows_its_code():
         }
         np.testing.assert_allclose(mine, reference.select_action(batch)[0].numpy(), rtol=1e-6)
         assert robot.trace()["z"].shape == (2,) and robot.status().startswith("z = (")
+
+
+def test_the_shipped_robot_wins_beside_a_keyboard_player_in_every_strategy(tmp_path, drive, capsys):
+    # The human half of the key bot: a player at the keys, who waits at doors and buttons for the robot.
+    drive(lambda live: BotDriver(live, [0, 1, 2, 3], ["return"] * 4, players=1))
+    assert commands.play(["--policy.path", str(SHIPPED), "--fps", "0", "--save", str(tmp_path / "s")]) == 0
+    assert "4 episodes kept, 4 won" in capsys.readouterr().out
+    records = load_metadata(tmp_path / "s")["episodes"]
+    assert [(r["strategy"], r["role"], r["success"]) for r in records] == [(s, s % 2, True) for s in range(4)]
 
 
 def test_play_keeps_the_sessions_as_a_dataset_and_a_rerun_recording(tmp_path, drive, capsys):

@@ -13,6 +13,7 @@ STRATEGIES ("0,1,2,3") are the episodes to play, in order; then Esc ends the ses
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import threading
@@ -26,6 +27,8 @@ from keybot import DIRECTIONS, KeyBot  # noqa: E402
 from cogail_lerobot.humans import commands, session  # noqa: E402
 
 X_KEYS = ({"up": "w", "left": "a", "down": "s", "right": "d"}, {d: d.capitalize() for d in DIRECTIONS})
+SHOT_STEP = int(os.environ.get("XVFB_SHOT_STEP", "10"))
+"""The step of the first episode at which the window is captured."""
 live: list[session.Session] = []
 
 
@@ -87,7 +90,7 @@ def type_keys(players: int, strategies: list[int], xwd: Path) -> None:
             if want - held:
                 xdotool("keydown", *sorted(want - held))
             held = want
-            if not shot and tick[2] >= 10:
+            if not shot and tick[2] >= SHOT_STEP:
                 shot = True
                 subprocess.run(["xwd", "-id", wid, "-out", str(xwd)], check=True)
                 xdotool("key", "F12")
