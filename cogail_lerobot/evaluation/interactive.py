@@ -12,7 +12,7 @@ results are compared against.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -20,8 +20,10 @@ import numpy as np
 import torch
 
 from cogail_lerobot.envs.fetch_quest.layout import MAX_STEPS, STATE_DIM
-from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim, StateHistory
+from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
+from cogail_lerobot.rollouts.engine import Recorder, Step, run_episodes
+from cogail_lerobot.rollouts.seats import PolicySeat, RobotSeat
 
 # Why an episode that reached the step cap (the only way to fail in 2D-Fetch-Quest) failed, the first
 # that applies. A scripted partner waits for the robot, so each names what the robot left undone.
@@ -103,6 +105,30 @@ def held_diamonds(states: np.ndarray) -> np.ndarray:
     return held
 
 
+class DiamondRecorder:
+    """Which diamond each agent held last, and at which step each first held one, per episode."""
+
+    def __init__(self, num_episodes: int):
+        self.last_held = np.full((num_episodes, 2), -1, dtype=np.int64)
+        self.first_pick = np.full((num_episodes, 2), -1, dtype=np.int64)
+
+    def record(self, step: Step) -> None:
+        held = held_diamonds(step.result.final_states)
+        counted = step.active[:, None] & (held >= 0)
+        self.last_held = np.where(counted, held, self.last_held)
+        self.first_pick = np.where(counted & (self.first_pick < 0), step.t, self.first_pick)
+
+
+class CodesRecorder:
+    """The code the robot acted on at every step of every episode, NaN once the episode has ended."""
+
+    def __init__(self, steps: int, num_episodes: int, latent_dim: int):
+        self.codes = np.full((steps, num_episodes, latent_dim), np.nan, np.float32)
+
+    def record(self, step: Step) -> None:
+        self.codes[step.t, step.active] = step.robot.last["z"][step.active]
+
+
 @torch.no_grad()
 def play(
     policy: CogailPolicy,
@@ -112,8 +138,9 @@ def play(
     max_steps: int = MAX_STEPS,
     record_codes: bool = False,
     before_step: Callable[[int, FetchQuestSim, np.ndarray], None] | None = None,
-    robot: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+    robot: RobotSeat | None = None,
     strategies: np.ndarray | None = None,
+    recorders: Sequence[Recorder] = (),
 ) -> InteractiveResult:
     """Play ``num_episodes`` episodes of the robot with ``partner`` (None: self-play), all batched.
 
@@ -123,11 +150,11 @@ def play(
         record_codes: Keep the code of every step (``InteractiveResult.codes``).
         before_step: Called as ``before_step(t, sim, active)`` before the partner acts at step t, where
             the strategy-switch protocol changes the partner's strategy.
-        robot: Plays the robot half instead of ``policy``'s ψ and actor, as ``robot(history, human)``
-            -> (N, A_R) with the (N, K*S) history of ``policy``'s length and the human's (N, A_H) action
-            (a composite robot such as the role switch); needs a partner, and records no codes.
+        robot: Plays the robot instead of ``policy`` (a role switch's ``PolicySeat``); needs a partner,
+            and records no codes. ``policy`` then only sets the history length.
         strategies: (E,) the strategy each partner plays, for the failure cause ``WRONG_DIAMOND``;
             None (self-play, or unknown) leaves that cause out.
+        recorders: More recorders of every step (e.g. a role switch's acting roles).
     """
     if robot is not None and (partner is None or record_codes):
         raise ValueError("A robot given by `robot` plays with a partner only, and has no codes to record.")
@@ -135,53 +162,32 @@ def play(
         raise ValueError("Self-play (no partner) needs prior_codes, one code per episode.")
     was_training = policy.training
     policy.eval()
-    config, model = policy.config, policy.model
-    a_h, device = config.human_action_dim, model.log_std.device
     sim = FetchQuestSim(num_episodes, max_steps=max_steps)
-    history = StateHistory(num_episodes, config.history, config.state_dim)
-    history.reset(sim.reset())
-    prior = None if prior_codes is None else torch.as_tensor(prior_codes, dtype=torch.float32, device=device)
-    active = np.ones(num_episodes, dtype=bool)
-    success = np.zeros(num_episodes, dtype=bool)
-    lengths = np.zeros(num_episodes, dtype=np.int64)
-    last_held = np.full((num_episodes, 2), -1, dtype=np.int64)
-    first_pick = np.full((num_episodes, 2), -1, dtype=np.int64)
-    codes = None
-    if record_codes:
-        codes = np.full((sim.max_steps, num_episodes, config.latent_dim), np.nan, np.float32)
-    for t in range(sim.max_steps):
-        if before_step is not None:
-            before_step(t, sim, active)
-        obs = torch.from_numpy(history.buffer).to(device)
-        if partner is None:
-            z = prior
-            joint = model.actor(obs, z)
-        else:
-            human_np = np.asarray(partner.act(sim, history.buffer), dtype=np.float32)
-            human = torch.from_numpy(human_np).to(device)
-            if robot is not None:
-                robot_half = torch.from_numpy(np.asarray(robot(history.buffer, human_np), np.float32))
-                joint = torch.cat([human, robot_half.to(device)], dim=1)
-            else:
-                z = model.psi(obs, human) if model.psi is not None else obs.new_zeros(num_episodes, 0)
-                joint = torch.cat([human, model.actor(obs, z)[:, a_h:]], dim=1)
-        if codes is not None:
-            codes[t, active] = z.cpu().numpy()[active]
-        step = sim.step(joint.cpu().numpy())
-        held = held_diamonds(step.final_states)
-        last_held = np.where(active[:, None] & (held >= 0), held, last_held)
-        first_pick = np.where(active[:, None] & (held >= 0) & (first_pick < 0), t, first_pick)
-        lengths += active
-        success |= step.success & active
-        # Finished episodes reset inside the simulator and play on unobserved; only `active` counts.
-        active &= ~step.done
-        if not active.any():
-            break
-        history.push(step.states, new_episode=step.done)
-    policy.train(was_training)
-    failures = failure_causes(success, last_held[:, HUMAN], last_held[:, ROBOT], strategies)
+    diamonds = DiamondRecorder(num_episodes)
+    codes = CodesRecorder(sim.max_steps, num_episodes, policy.config.latent_dim) if record_codes else None
+    seat = robot if robot is not None else PolicySeat(policy, codes=prior_codes if partner is None else None)
+    try:
+        outcome = run_episodes(
+            sim,
+            sim.reset(),
+            seat,
+            partner,
+            policy.config.history,
+            recorders=[diamonds, *([codes] if codes is not None else []), *recorders],
+            before_step=before_step,
+        )
+    finally:
+        policy.train(was_training)
+    last_held = diamonds.last_held
+    failures = failure_causes(outcome.success, last_held[:, HUMAN], last_held[:, ROBOT], strategies)
     return InteractiveResult(
-        success, lengths, failures, last_held[:, ROBOT], last_held[:, HUMAN], first_pick, codes
+        outcome.success,
+        outcome.lengths,
+        failures,
+        last_held[:, ROBOT],
+        last_held[:, HUMAN],
+        diamonds.first_pick,
+        None if codes is None else codes.codes,
     )
 
 

@@ -28,7 +28,6 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Protocol
 
 import numpy as np
 import torch
@@ -37,7 +36,6 @@ from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION
 
 from cogail_lerobot.data.writer import load_metadata
-from cogail_lerobot.envs.fetch_quest.simulator import StateHistory, StepResult
 from cogail_lerobot.gail.simulators import (
     Simulator,
     TrainingEnv,
@@ -46,6 +44,8 @@ from cogail_lerobot.gail.simulators import (
     replay_batch_size,
 )
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
+from cogail_lerobot.rollouts.engine import run_episodes
+from cogail_lerobot.rollouts.seats import PolicySeat, ReplayedHuman, RobotSeat, ScriptedRobotSeat
 
 
 @dataclass
@@ -164,7 +164,7 @@ def replay_evaluate(
     try:
         return replay_with(
             demos,
-            lambda sim, states, rows, real: _PolicyRobot(policy, states),
+            lambda sim, states, rows, real: PolicySeat(policy),
             policy.config.human_action_dim,
             hold_steps,
             env_config,
@@ -194,7 +194,7 @@ def scripted_replay_evaluate(
         raise ValueError(f"Need one noise seed per demo ({len(demos)}), got shape {seeds.shape}.")
 
     def robot(sim, states, rows, real):
-        return _ScriptedRobotSeat(ScriptedRobot(demos.strategies[rows], seeds[rows]), sim)
+        return ScriptedRobotSeat(ScriptedRobot(demos.strategies[rows], seeds[rows]))
 
     return replay_with(demos, robot, FETCH_QUEST.action_dim // 2, hold_steps, env_config)
 
@@ -208,50 +208,6 @@ def scripted_reference(
 
     seeds = unused_partner_seeds(metadata, len(demos), seed_base)
     return scripted_replay_evaluate(demos, seeds, hold_steps), seeds
-
-
-class RobotSeat(Protocol):
-    """Whatever plays the robot in a replayed batch of N episodes."""
-
-    def act(self, human: np.ndarray) -> np.ndarray:
-        """(N, A_R) robot actions for this step, given the human's (N, A_H) actions of the same step."""
-
-    def observe(self, step: StepResult) -> None:
-        """The step's outcome (episodes that ended are restarted by the simulator)."""
-
-
-class _PolicyRobot:
-    """The robot half of a Co-GAIL policy: ψ re-infers z from the history and the human's current action,
-    the actor's mean acts."""
-
-    def __init__(self, policy: CogailPolicy, states: np.ndarray):
-        config, self.model = policy.config, policy.model
-        self.device, self.human_dim = self.model.log_std.device, config.human_action_dim
-        self.history = StateHistory(len(states), config.history, config.state_dim)
-        self.history.reset(states)
-
-    def act(self, human: np.ndarray) -> np.ndarray:
-        obs = torch.from_numpy(self.history.buffer).to(self.device)
-        human_t = torch.from_numpy(human).to(self.device)
-        z = self.model.psi(obs, human_t) if self.model.psi is not None else obs.new_zeros(len(obs), 0)
-        return self.model.actor(obs, z)[:, self.human_dim :].cpu().numpy()
-
-    def observe(self, step: StepResult) -> None:
-        self.history.push(step.states, new_episode=step.done)
-
-
-class _ScriptedRobotSeat:
-    """``ScriptedRobot`` in the replay's robot seat: it reads the game state, not the history."""
-
-    def __init__(self, robot, sim: Simulator):
-        self.robot, self.sim = robot, sim
-
-    def act(self, human: np.ndarray) -> np.ndarray:
-        return self.robot.act(self.sim)
-
-    def observe(self, step: StepResult) -> None:
-        if step.done.any():  # the simulator restarted these episodes; the script starts over too
-            self.robot.reset(mask=step.done)
 
 
 def replay_with(
@@ -280,44 +236,18 @@ def replay_with(
             # A short last batch fills its spare episodes with its first demo and never looks at them.
             padded = np.concatenate([rows, np.full(batch - len(rows), rows[0])])
             states = demos.env.start_scenes(sim, demos.seeds[padded], demos.roles[padded])
-            human = _human_actions(demos, padded, human_dim, hold_steps, sim.max_steps)
-            play_lengths = np.minimum(demo_lengths[padded] + hold_steps, sim.max_steps)
+            human = ReplayedHuman(
+                [demos.actions[row] for row in padded],
+                human_dim,
+                hold_steps=hold_steps,
+                hold_columns=demos.env.human_hold_columns,
+                horizon=sim.max_steps,
+            )
+            play_lengths = human.lengths.copy()
             play_lengths[len(rows) :] = 0
             robot = make_robot(sim, states, padded, len(rows))
-            won, played = _replay_batch(robot, sim, human, play_lengths)
-            success[rows], lengths[rows] = won[: len(rows)], played[: len(rows)]
+            # The replayed human reads nothing and a policy seat keeps its own history: one frame will do.
+            outcome = run_episodes(sim, states, robot, human, history=1, lengths=play_lengths)
+            success[rows], lengths[rows] = outcome.success[: len(rows)], outcome.lengths[: len(rows)]
     return result
 
-
-def _human_actions(
-    demos: ReplayDemos, rows: np.ndarray, human_dim: int, hold_steps: int, max_steps: int
-) -> np.ndarray:
-    """(T, N, A_H) human halves of the demos at ``rows``, held still for ``hold_steps`` after each ends."""
-    horizon = min(max(len(demos.actions[row]) for row in rows) + hold_steps, max_steps)
-    keep = list(demos.env.human_hold_columns)
-    human = np.zeros((horizon, len(rows), human_dim), dtype=np.float32)
-    for e, row in enumerate(rows):
-        demo = demos.actions[row][:horizon, :human_dim]
-        human[: len(demo), e] = demo
-        human[len(demo) :, e, keep] = demo[-1, keep]
-    return human
-
-
-def _replay_batch(
-    robot: RobotSeat, sim: Simulator, human: np.ndarray, play_lengths: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Play one batch: (N,) won and steps played per episode; an episode with ``play_lengths`` 0 is not
-    played."""
-    n = len(play_lengths)
-    active = play_lengths > 0
-    success, lengths = np.zeros(n, dtype=bool), np.zeros(n, dtype=np.int64)
-    for t in range(int(play_lengths.max())):
-        step = sim.step(np.concatenate([human[t], robot.act(human[t])], axis=1))
-        lengths += active
-        success |= step.success & active
-        # Finished episodes reset inside the simulator and play on unobserved; only `active` counts.
-        active &= ~step.done & (t + 1 < play_lengths)
-        if not active.any():
-            break
-        robot.observe(step)
-    return success, lengths

@@ -23,15 +23,15 @@ from pathlib import Path
 import numpy as np
 import torch
 from lerobot.configs import PreTrainedConfig
-from lerobot.utils.constants import OBS_STATE
 
 from cogail_lerobot.data.writer import load_metadata, load_split, open_dataset
 from cogail_lerobot.evaluation.replay import ReplayDemos, ReplayResult, load_replay_demos, replay_with
-from cogail_lerobot.policies.cogail.configuration_cogail import OBS_HUMAN_ACTION
 from cogail_lerobot.policies.cogail_role_switch.configuration_cogail_role_switch import CogailRoleSwitchConfig
 from cogail_lerobot.policies.cogail_role_switch.modeling_cogail_role_switch import CogailRoleSwitchPolicy
 from cogail_lerobot.role_detection.sequences import load_role_sequences
 from cogail_lerobot.role_detection.training import decision_steps, evaluate_detector
+from cogail_lerobot.rollouts.engine import Step
+from cogail_lerobot.rollouts.seats import PolicySeat
 
 PARTNERS = ("replay", "scripted")
 """Who plays the human: the held-out demos replayed open-loop, or the scripted human (Fetch-Quest)."""
@@ -94,7 +94,7 @@ def replay_role_switch(
 
     def seat(sim, states, rows, real):
         told = None if told_roles is None else np.asarray(told_roles)[rows]
-        return _RoleSwitchSeat(policy, states, told, acting_roles, rows[:real])
+        return _RoleSwitchSeat(policy, told, acting_roles, rows[:real])
 
     was_training = policy.training
     policy.eval()
@@ -107,38 +107,35 @@ def replay_role_switch(
     return RoleSwitchReplay(result, acting_roles)
 
 
-class _RoleSwitchSeat:
+class _RoleSwitchSeat(PolicySeat):
     """The role switch in the replay's robot seat, writing the role it acted in at each step into
     ``acting_roles[t, demo_rows]`` for the batch's first ``len(demo_rows)`` episodes."""
 
     def __init__(
         self,
         policy: CogailRoleSwitchPolicy,
-        states: np.ndarray,
         told_roles: np.ndarray | None,
         acting_roles: np.ndarray,
         demo_rows: np.ndarray,
     ):
-        self.policy, self.acting_roles, self.demo_rows = policy, acting_roles, demo_rows
-        self.device = next(policy.parameters()).device
-        self.states, self.t = states, 0
-        policy.reset()
-        if told_roles is not None:
-            policy.tell_roles(torch.as_tensor(told_roles, device=self.device))
+        super().__init__(policy, told_roles=told_roles)
+        self.acting_roles, self.demo_rows, self.t = acting_roles, demo_rows, 0
 
-    def act(self, human: np.ndarray) -> np.ndarray:
-        batch = {
-            OBS_STATE: torch.from_numpy(np.asarray(self.states, dtype=np.float32)).to(self.device),
-            OBS_HUMAN_ACTION: torch.from_numpy(human).to(self.device),
-        }
-        robot = self.policy.select_action(batch)
-        real = len(self.demo_rows)
-        self.acting_roles[self.t, self.demo_rows] = self.policy.last_roles.cpu().numpy()[:real]
+    def act(self, sim, history: np.ndarray, human: np.ndarray | None) -> np.ndarray:
+        robot = super().act(sim, history, human)
+        self.acting_roles[self.t, self.demo_rows] = self.last["acting_role"][: len(self.demo_rows)]
         self.t += 1
-        return robot.cpu().numpy()
+        return robot
 
-    def observe(self, step) -> None:
-        self.states = step.states
+
+class ActingRoles:
+    """The role whose policy acted at every step, for every episode of the batch."""
+
+    def __init__(self):
+        self.roles: list[np.ndarray] = []
+
+    def record(self, step: Step) -> None:
+        self.roles.append(step.robot.last["acting_role"])
 
 
 @torch.no_grad()
@@ -155,38 +152,26 @@ def play_role_switch(
     from cogail_lerobot.evaluation.interactive import play
     from cogail_lerobot.evaluation.partners import ScriptedPartner
 
-    n, state_dim = len(strategies), policy.detector.config.state_dim
-    device = next(policy.parameters()).device
-    trace: list[np.ndarray] = []
-
-    def robot(history: np.ndarray, human: np.ndarray) -> np.ndarray:
-        batch = {
-            OBS_STATE: torch.from_numpy(history[:, -state_dim:]).to(device),
-            OBS_HUMAN_ACTION: torch.from_numpy(human).to(device),
-        }
-        action = policy.select_action(batch)
-        trace.append(policy.last_roles.cpu().numpy())
-        return action.cpu().numpy()
-
+    n = len(strategies)
+    trace = ActingRoles()
     was_training = policy.training
     policy.eval()
-    policy.reset()
-    if told_roles is not None:
-        policy.tell_roles(torch.as_tensor(told_roles, device=device))
     try:
         played = play(
             policy.role_policies[0],
             ScriptedPartner(strategies, noise_seeds),
             n,
-            robot=robot,
+            robot=PolicySeat(policy, told_roles=told_roles),
             strategies=strategies,
+            recorders=[trace],
         )
     finally:
         policy.train(was_training)
-    acting_roles = np.stack(trace)
-    acting_roles[np.arange(len(trace))[:, None] >= played.lengths[None]] = -1
+    acting_roles = np.stack(trace.roles)
+    steps = len(acting_roles)
+    acting_roles[np.arange(steps)[:, None] >= played.lengths[None]] = -1
     # The horizon stands in for a demo's length: the scripted human plays on until the step cap.
-    horizon = np.full(n, len(trace), dtype=np.int64)
+    horizon = np.full(n, steps, dtype=np.int64)
     result = ReplayResult(played.success, played.lengths, horizon, np.asarray(roles, dtype=np.int64))
     return RoleSwitchReplay(result, acting_roles)
 

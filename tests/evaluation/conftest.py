@@ -15,6 +15,7 @@ from lerobot.utils.constants import ACTION, OBS_STATE, PRETRAINED_MODEL_DIR
 from torch import nn
 
 from cogail_lerobot.policies import CogailAlpha1Config
+from cogail_lerobot.policies.cogail.configuration_cogail import OBS_HUMAN_ACTION
 
 
 @pytest.fixture
@@ -46,21 +47,30 @@ def make_checkpoint(tmp_path: Path) -> Callable[..., Path]:
 
 class PlannedRobot(nn.Module):
     """A stand-in co-policy whose robot plays planned per-step actions (N, 2) and whose ψ is the human's
-    action itself, so the codes say what the partner did."""
+    action itself, so the codes say what the partner did. Driven through ``select_action``, as the
+    protocols drive every policy."""
 
-    def __init__(self, plan: np.ndarray):
+    def __init__(self, plan: np.ndarray, human_dim: int = 2, state_dim: int = 10, history: int = 10):
         super().__init__()
-        self.config = SimpleNamespace(human_action_dim=2, history=10, state_dim=10, latent_dim=2)
-        self.model = nn.Module()
-        self.model.log_std = nn.Parameter(torch.zeros(4))
-        self.model.psi = lambda obs, human: human.clone()
-        self.model.actor = self._actor
-        self.plan, self.t = plan, 0
+        self.config = SimpleNamespace(
+            human_action_dim=human_dim, history=history, state_dim=state_dim, latent_dim=2, z_mode="infer"
+        )
+        self.log_std = nn.Parameter(torch.zeros(human_dim + plan.shape[-1]))
+        self.plan, self.t, self.seen_human = plan, 0, []
 
-    def _actor(self, obs, z):
+    def reset(self) -> None:
+        self.t = 0
+
+    def select_action(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
         robot = torch.from_numpy(self.plan[min(self.t, len(self.plan) - 1)])
         self.t += 1
-        return torch.cat([torch.full_like(robot, 99.0), robot], dim=1)  # the human half must be ignored
+        human = batch.get(OBS_HUMAN_ACTION)
+        if human is not None:
+            self.seen_human.append(human.clone())
+        self.last_codes = torch.zeros(len(robot), 2) if human is None else human[:, :2].clone()
+        if self.config.z_mode == "prior":  # self-play: both halves, the human's standing still
+            return torch.cat([torch.zeros_like(robot), robot], dim=1)
+        return robot
 
 
 @pytest.fixture

@@ -4,12 +4,9 @@ from __future__ import annotations
 
 import dataclasses
 import json
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
-import torch
-from torch import nn
 
 from cogail_lerobot.data.recipes import build_dataset, load_recipe
 from cogail_lerobot.data.writer import load_split
@@ -18,6 +15,8 @@ from cogail_lerobot.evaluation.replay import load_replay_demos, replay_evaluate,
 from cogail_lerobot.gail import commands as train_commands
 from cogail_lerobot.gail.simulators import FETCH_QUEST, HANDOVER
 
+from .conftest import PlannedRobot
+
 
 @pytest.fixture
 def scripted(tmp_path):
@@ -25,28 +24,6 @@ def scripted(tmp_path):
     dataset = build_dataset(load_recipe("fetch_quest_tiny"), root=tmp_path / "tiny", progress=False)
     episodes = load_split(tmp_path / "tiny")["heldout"]
     return dataset, episodes, load_replay_demos(dataset, episodes)
-
-
-class ScriptedRobot(nn.Module):
-    """A stand-in co-policy whose robot plays given per-step actions and whose ψ records its inputs."""
-
-    def __init__(self, robot_actions: np.ndarray):
-        super().__init__()
-        self.config = SimpleNamespace(human_action_dim=2, history=10, state_dim=10)
-        self.model = nn.Module()
-        self.model.log_std = nn.Parameter(torch.zeros(4))
-        self.model.psi = self._psi
-        self.model.actor = self._actor
-        self.robot_actions, self.t, self.seen_human = robot_actions, 0, []
-
-    def _psi(self, obs, human):
-        self.seen_human.append(human.clone())
-        return torch.zeros(len(obs), 2)
-
-    def _actor(self, obs, z):
-        robot = torch.from_numpy(self.robot_actions[min(self.t, len(self.robot_actions) - 1)])
-        self.t += 1
-        return torch.cat([torch.full_like(robot, 99.0), robot], dim=1)  # the human half must be ignored
 
 
 def _robot_plan(demos: list[np.ndarray], horizon: int) -> np.ndarray:
@@ -93,7 +70,7 @@ def test_scripted_robot_with_each_demos_own_seed_replays_the_demos_exactly(scrip
 def test_robot_that_repeats_the_demo_succeeds_on_every_demo_at_its_last_step(scripted):
     _, _, demos = scripted
     lengths = np.array([len(d) for d in demos.actions])
-    robot = ScriptedRobot(_robot_plan(demos.actions, lengths.max()))
+    robot = PlannedRobot(_robot_plan(demos.actions, lengths.max()))
     result = replay_evaluate(robot, demos)
     assert result.success.all() and result.success_rate == 1.0
     np.testing.assert_array_equal(result.lengths, lengths)
@@ -108,10 +85,10 @@ def test_episode_ends_when_its_demo_runs_out_and_an_idle_robot_fails(scripted):
     _, _, demos = scripted
     cut = _with_actions(demos, [demos.actions[0][:-5], *demos.actions[1:]])
     lengths = np.array([len(d) for d in cut.actions])
-    result = replay_evaluate(ScriptedRobot(_robot_plan(cut.actions, lengths.max())), cut)
+    result = replay_evaluate(PlannedRobot(_robot_plan(cut.actions, lengths.max())), cut)
     assert result.success.tolist() == [False] + [True] * (len(cut) - 1)
     np.testing.assert_array_equal(result.lengths, lengths)
-    idle = replay_evaluate(ScriptedRobot(np.zeros((lengths.max(), len(cut), 2), np.float32)), demos)
+    idle = replay_evaluate(PlannedRobot(np.zeros((lengths.max(), len(cut), 2), np.float32)), demos)
     assert not idle.success.any()
     np.testing.assert_array_equal(idle.lengths, [len(d) for d in demos.actions])
 
@@ -127,13 +104,13 @@ def test_hold_steps_let_a_late_robot_finish_after_the_demo_ends(scripted):
     for e, demo in enumerate(demos.actions):  # the robot idles for `late` steps just before its final move
         cut = len(demo) - 1
         plan[:cut, e], plan[cut + late, e] = demo[:cut, 2:], demo[cut, 2:]
-    strict = replay_evaluate(ScriptedRobot(plan), demos)
+    strict = replay_evaluate(PlannedRobot(plan), demos)
     assert not strict.success.any()
-    relaxed = replay_evaluate(ScriptedRobot(plan), demos, hold_steps=late)
+    relaxed = replay_evaluate(PlannedRobot(plan), demos, hold_steps=late)
     assert relaxed.success.all()
     np.testing.assert_array_equal(relaxed.lengths, lengths + late)
     with pytest.raises(ValueError, match="hold_steps"):
-        replay_evaluate(ScriptedRobot(plan), demos, hold_steps=-1)
+        replay_evaluate(PlannedRobot(plan), demos, hold_steps=-1)
 
 
 def test_replay_command_writes_success_rate_and_per_episode_outcomes(tmp_path, capsys, make_tiny_dataset):

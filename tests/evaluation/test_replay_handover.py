@@ -5,22 +5,23 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
 import torch
 from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.utils.constants import ACTION, OBS_STATE, PRETRAINED_MODEL_DIR
-from torch import nn
 
 from cogail_lerobot.data.writer import load_metadata, load_split, open_dataset
 from cogail_lerobot.envs.handover.state import ACTION_DIM, ARM_ACTION_DIM, HISTORY, STATE_DIM
 from cogail_lerobot.evaluation import commands
-from cogail_lerobot.evaluation.replay import ReplayDemos, _human_actions, load_replay_demos, replay_evaluate
+from cogail_lerobot.evaluation.replay import ReplayDemos, load_replay_demos, replay_evaluate
 from cogail_lerobot.gail.simulators import HANDOVER
 from cogail_lerobot.policies import CogailConfig
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
+from cogail_lerobot.rollouts.seats import ReplayedHuman
+
+from .conftest import PlannedRobot
 
 GRIPPER = ARM_ACTION_DIM - 1
 
@@ -31,24 +32,6 @@ def heldout(handover_tiny_root):
     dataset = open_dataset(handover_tiny_root)
     episodes = load_split(handover_tiny_root)["heldout"]
     return episodes, load_replay_demos(dataset, episodes)
-
-
-class DemoRobot(nn.Module):
-    """A stand-in co-policy whose robot plays given per-step actions; its human half must be ignored."""
-
-    def __init__(self, robot_actions: np.ndarray):
-        super().__init__()
-        self.config = SimpleNamespace(human_action_dim=ARM_ACTION_DIM, history=HISTORY, state_dim=STATE_DIM)
-        self.model = nn.Module()
-        self.model.log_std = nn.Parameter(torch.zeros(ACTION_DIM))
-        self.model.psi = lambda obs, human: torch.zeros(len(obs), 2)
-        self.model.actor = self._actor
-        self.robot_actions, self.t = robot_actions, 0
-
-    def _actor(self, obs, z):
-        robot = torch.from_numpy(self.robot_actions[min(self.t, len(self.robot_actions) - 1)])
-        self.t += 1
-        return torch.cat([torch.full_like(robot, 0.9), robot], dim=1)
 
 
 def test_demos_carry_the_scene_seed_and_role_each_was_recorded_with(heldout, handover_tiny_root):
@@ -66,7 +49,7 @@ def test_replaying_both_halves_from_the_demos_scene_reproduces_it_and_an_idle_ro
     giver = 1 - receiver
     plan = np.zeros((lengths.max(), 2, ARM_ACTION_DIM), dtype=np.float32)
     plan[: lengths[giver], giver] = demos.actions[giver][:, ARM_ACTION_DIM:]
-    result = replay_evaluate(DemoRobot(plan), demos, workers=2)
+    result = replay_evaluate(PlannedRobot(plan, ARM_ACTION_DIM, STATE_DIM, HISTORY), demos, workers=2)
     # The robot replaying its recorded half succeeds exactly when the demo did: the scene is the demo's.
     assert result.success[giver] and result.lengths[giver] == lengths[giver]
     # An idle receiver lets the released hammer drop: a failure, which ends the episode before the demo.
@@ -81,7 +64,9 @@ def test_a_human_holding_still_after_its_demo_keeps_its_gripper_command():
     demos = ReplayDemos(
         HANDOVER, [actions], seeds=np.array([0]), roles=np.array([0]), strategies=np.array([0])
     )
-    human = _human_actions(demos, np.array([0]), ARM_ACTION_DIM, hold_steps=3, max_steps=300)
+    human = ReplayedHuman(
+        demos.actions, ARM_ACTION_DIM, hold_steps=3, hold_columns=HANDOVER.human_hold_columns, horizon=300
+    ).actions
     assert human.shape == (7, 1, ARM_ACTION_DIM)
     np.testing.assert_array_equal(human[:4, 0], actions[:, :ARM_ACTION_DIM])
     np.testing.assert_array_equal(human[4:, 0, :GRIPPER], 0.0)

@@ -132,6 +132,18 @@ class CogailPolicy(PreTrainedPolicy):
         self.last_codes = self._z
         return self.model.actor(obs, self._z)
 
+    def fix_codes(self, z: Tensor) -> None:
+        """Act for these (B, d) codes in ``z_mode="prior"`` until ``reset()``, instead of drawing them (a
+        protocol's own codes: a grid, or draws it seeds itself)."""
+        self._z = z
+
+    def infer_codes(self, obs: Tensor, human: Tensor) -> Tensor:
+        """ψ's (B, d) codes for (B, K*S) histories and the human's (B, A_H) moves of the step; (B, 0) for a
+        policy without ψ."""
+        if self.model.psi is None:
+            return obs.new_zeros(obs.shape[0], 0)
+        return self.model.psi(obs, human.to(obs.dtype))
+
     def _inferred_z(self, batch: dict[str, Tensor], obs: Tensor) -> Tensor:
         if self.model.psi is None:
             return obs.new_zeros(obs.shape[0], 0)
@@ -148,7 +160,7 @@ class CogailPolicy(PreTrainedPolicy):
                 f"batch['{OBS_HUMAN_ACTION}'] has shape {tuple(human.shape)}; expected ({obs.shape[0]}, "
                 f"{a_h}), the human half of the policy's {self.config.action_dim}-D joint action."
             )
-        return self.model.psi(obs, human.to(obs.dtype))
+        return self.infer_codes(obs, human)
 
     def predict_action_chunk(self, batch: dict[str, Tensor]) -> Tensor:
         raise NotImplementedError(f"{self.name} predicts one action per step; use select_action.")
