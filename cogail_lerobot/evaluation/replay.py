@@ -250,4 +250,3 @@ def replay_with(
             outcome = run_episodes(sim, states, robot, human, history=1, lengths=play_lengths)
             success[rows], lengths[rows] = outcome.success[: len(rows)], outcome.lengths[: len(rows)]
     return result
-

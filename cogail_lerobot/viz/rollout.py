@@ -43,19 +43,20 @@ import numpy as np
 import rerun as rr
 import torch
 from lerobot.configs.train import TRAIN_CONFIG_NAME
-from lerobot.utils.constants import OBS_STATE, TRAINING_STATE_DIR
+from lerobot.utils.constants import TRAINING_STATE_DIR
 from safetensors.torch import load_file
 from torch import nn
 
 from cogail_lerobot.envs import handover
 from cogail_lerobot.envs.fetch_quest.gym_env import FPS
 from cogail_lerobot.envs.fetch_quest.layout import ACTION_NAMES, MAX_STEPS, STATE_NAMES
-from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim, StateHistory
+from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim
 from cogail_lerobot.envs.handover import state as handover_state
 from cogail_lerobot.experts.fetch_quest import TASK, ScriptedHuman
-from cogail_lerobot.policies.cogail.configuration_cogail import OBS_HUMAN_ACTION
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy, uniform_codes
 from cogail_lerobot.policies.cogail_role_switch.modeling_cogail_role_switch import CogailRoleSwitchPolicy
+from cogail_lerobot.rollouts.engine import Outcome, Step, run_episodes
+from cogail_lerobot.rollouts.seats import PolicySeat, ReplayedHuman
 from cogail_lerobot.viz.blueprint import SCENE, episode_layout, episodes_blueprint
 from cogail_lerobot.viz.recording import (
     ENTITY_EVENTS,
@@ -254,23 +255,6 @@ class Partner(Protocol):
         ...
 
 
-class ReplayHuman:
-    """The human half of recorded demos, open-loop: step t of episode e plays demo e's action t."""
-
-    def __init__(self, demos: Sequence[np.ndarray], human_dim: int, strategies: Sequence[int] | None = None):
-        self.lengths = np.array([len(d) for d in demos], dtype=np.int64)
-        self.actions = np.zeros((int(self.lengths.max()), len(demos), human_dim), dtype=np.float32)
-        for e, demo in enumerate(demos):
-            self.actions[: len(demo), e] = demo[:, :human_dim]
-        self.strategies = None if strategies is None else np.asarray(strategies, dtype=np.int64)
-        """(N,) each demo's strategy label, when known."""
-        self._rows = np.arange(len(demos))
-
-    def act(self, sim: Simulator, obs: np.ndarray) -> np.ndarray:
-        # Past its end (an episode the simulator restarted) a demo repeats its last action, unrecorded.
-        return self.actions[np.minimum(sim.steps, self.lengths - 1), self._rows]
-
-
 class ScriptedPartner:
     """A scripted human, either env's ``experts.<env>.ScriptedHuman``, as a ``Partner``: closed-loop on
     the game, reading only the state of the simulation."""
@@ -334,7 +318,7 @@ def run_rollouts(
     # Each partner's seed also draws its handover scene; self-play has none.
     seeds, roles = None, [role] * n
     if partner == "replay":
-        players = ReplayHuman(
+        players = ReplayedHuman(
             [d.actions for d in demos], co_policy(policy).config.human_action_dim, [d.strategy for d in demos]
         )
         roles = [d.role for d in demos]
@@ -441,99 +425,92 @@ def play_rollouts(
             "A cogail_role_switch rollout needs a partner whose role it detects: pass --partner replay "
             "(with --dataset.root=DIR) or --partner scripted."
         )
-    config, model = co_policy(policy).config, co_policy(policy).model
-    device, a_h, n = model.log_std.device, config.human_action_dim, sim.num_envs
-    history = StateHistory(n, config.history, config.state_dim)
-    history.reset(first_states)
+    co = co_policy(policy)
+    n = sim.num_envs
+    lengths = np.full(n, max_steps, np.int64)
     partner_lengths = getattr(partner, "lengths", None)
-    horizon = max_steps if partner_lengths is None else int(min(partner_lengths.max(), max_steps))
+    if partner_lengths is not None:
+        lengths = np.minimum(partner_lengths, max_steps)
+    codes = None
     if partner is None:
-        obs = torch.from_numpy(history.buffer).to(device)
-        prior_z = uniform_codes(n, config.latent_dim, obs, torch.Generator().manual_seed(seed))
-    has_strategies = getattr(partner, "strategies", None) is not None
-
-    d, s = config.latent_dim, config.state_dim
-    rec_states = np.zeros((horizon, n, s), dtype=np.float32)
-    rec_final = np.zeros((horizon, n, s), dtype=np.float32)
-    rec_actions = np.zeros((horizon, n, config.action_dim), dtype=np.float32)
-    rec_z, rec_psi = np.zeros((horizon, n, d), np.float32), np.zeros((horizon, n, d), np.float32)
-    rec_reward = np.zeros((horizon, n), np.float32)
-    rec_strategy = np.zeros((horizon, n), np.int64)
-    if switch is not None:
-        switch.reset()
-        rec_p = np.zeros((horizon, n, len(switch.role_policies)), np.float32)
-        rec_acting = np.zeros((horizon, n), np.int64)
-        rows = torch.arange(n, device=device)
-    lengths, success = np.zeros(n, np.int64), np.zeros(n, bool)
-    ended_by = np.full(n, "", dtype=object)
-    active = np.ones(n, bool)
-    for t in range(horizon):
-        obs = torch.from_numpy(history.buffer).to(device)
-        if partner is None:
-            z = prior_z
-            joint = model.actor(obs, z)
-            estimate = _psi(model, obs, joint[:, :a_h])
-        else:
-            human = torch.from_numpy(np.asarray(partner.act(sim, history.buffer), dtype=np.float32)).to(
-                device
-            )
-            if switch is None:
-                z = _psi(model, obs, human)
-                robot = model.actor(obs, z)[:, a_h:]
-            else:
-                # The role policies keep their own histories of the frames fed here, equal to ``obs``.
-                robot = switch.select_action({OBS_STATE: obs[:, -s:], OBS_HUMAN_ACTION: human})
-                acting = switch.last_roles.to(device)
-                z = torch.stack([_psi(p.model, obs, human) for p in switch.role_policies])[acting, rows]
-                rec_p[t], rec_acting[t] = switch.last_probabilities.cpu().numpy(), acting.cpu().numpy()
-            joint = torch.cat([human, robot], dim=1)
-            estimate = z
-            if has_strategies:
-                rec_strategy[t] = partner.strategies
-        if discriminator is not None:
-            seen = torch.cat([obs, z], dim=1) if getattr(discriminator, "code_dim", 0) else obs
-            rec_reward[t] = discriminator(seen, joint).cpu().numpy()
-        actions = joint.cpu().numpy()
-        rec_states[t], rec_actions[t] = history.buffer[:, -s:], actions
-        rec_z[t], rec_psi[t] = z.cpu().numpy(), estimate.cpu().numpy()
-        step = sim.step(actions)
-        rec_final[t] = step.final_states
-        lengths += active
-        success |= step.success & active
-        partner_over = np.zeros(n, bool) if partner_lengths is None else t + 1 >= partner_lengths
-        ended_now = active & (step.done | partner_over)
-        failure = getattr(step, "failure", np.zeros(n, bool))
-        ended_by[ended_now] = np.select(
-            [step.success[ended_now], step.truncated[ended_now], failure[ended_now]],
-            ["success", "step cap", "failure"],
-            "demo ended",
-        )
-        active &= ~ended_now
-        # Finished episodes reset inside the simulator and play on unrecorded until all are done.
-        if not active.any():
-            break
-        history.push(step.states, new_episode=step.done)
+        like = torch.zeros((), device=co.model.log_std.device)
+        codes = uniform_codes(n, co.config.latent_dim, like, torch.Generator().manual_seed(seed))
+    frames = _FramesRecorder(co, n, int(lengths.max()), partner, discriminator, switch is not None)
+    outcome = run_episodes(
+        sim, first_states, PolicySeat(policy, codes=codes), partner, co.config.history, lengths, [frames]
+    )
+    ended_by = np.where(outcome.ended_by == "length", "demo ended", outcome.ended_by)
     roles = getattr(sim, "roles", None)
     return [
-        RolloutEpisode(
-            states=np.concatenate([rec_states[: lengths[e], e], rec_final[lengths[e] - 1, e][None]]),
-            actions=rec_actions[: lengths[e], e].copy(),
-            z=rec_z[: lengths[e], e].copy(),
-            psi=rec_psi[: lengths[e], e].copy(),
-            reward=rec_reward[: lengths[e], e].copy() if discriminator is not None else None,
-            success=bool(success[e]),
-            ended_by=str(ended_by[e]),
-            role=None if roles is None else int(roles[e]),
-            partner_strategy=rec_strategy[: lengths[e], e].copy() if has_strategies else None,
-            role_probabilities=rec_p[: lengths[e], e].copy() if switch is not None else None,
-            acting_role=rec_acting[: lengths[e], e].copy() if switch is not None else None,
-        )
-        for e in range(n)
+        frames.episode(e, outcome, ended_by[e], None if roles is None else int(roles[e])) for e in range(n)
     ]
 
 
-def _psi(model: nn.Module, obs: torch.Tensor, human: torch.Tensor) -> torch.Tensor:
-    return model.psi(obs, human) if model.psi is not None else obs.new_zeros(obs.shape[0], 0)
+class _FramesRecorder:
+    """Everything ``RolloutEpisode`` holds, step by step: frames, actions, codes, ψ's estimate, the
+    discriminator's reward, the partner's strategy and a role switch's choices."""
+
+    def __init__(
+        self,
+        policy: CogailPolicy,
+        n: int,
+        horizon: int,
+        partner: Partner | None,
+        discriminator: nn.Module | None,
+        switch: bool,
+    ):
+        config = policy.config
+        self.policy, self.partner, self.discriminator, self.switch = policy, partner, discriminator, switch
+        self.device = policy.model.log_std.device
+        s, d = config.state_dim, config.latent_dim
+        self.states, self.final = np.zeros((2, horizon, n, s), np.float32)
+        self.actions = np.zeros((horizon, n, config.action_dim), np.float32)
+        self.z, self.psi = np.zeros((2, horizon, n, d), np.float32)
+        self.reward = np.zeros((horizon, n), np.float32)
+        self.strategy = np.zeros((horizon, n), np.int64)
+        self.has_strategies = getattr(partner, "strategies", None) is not None
+        self.probabilities: np.ndarray | None = None
+        self.acting = np.zeros((horizon, n), np.int64)
+
+    def record(self, step: Step) -> None:
+        t, a_h = step.t, self.policy.config.human_action_dim
+        obs = torch.from_numpy(step.history).to(self.device)
+        joint = torch.from_numpy(step.joint).to(self.device)
+        z = step.robot.last["z"]
+        if step.human is None:  # ψ's reading of the human half the policy chose for itself
+            estimate = self.policy.infer_codes(obs, joint[:, :a_h]).cpu().numpy()
+        else:
+            estimate = z
+            if self.has_strategies:
+                self.strategy[t] = self.partner.strategies
+        if self.discriminator is not None:
+            z_t = torch.from_numpy(z).to(self.device)
+            seen = torch.cat([obs, z_t], dim=1) if getattr(self.discriminator, "code_dim", 0) else obs
+            self.reward[t] = self.discriminator(seen, joint).cpu().numpy()
+        if self.switch:
+            p = step.robot.last["role_probabilities"]
+            if self.probabilities is None:
+                self.probabilities = np.zeros((*self.acting.shape, p.shape[1]), np.float32)
+            self.probabilities[t], self.acting[t] = p, step.robot.last["acting_role"]
+        self.states[t] = step.history[:, -self.states.shape[2] :]
+        self.final[t], self.actions[t] = step.result.final_states, step.joint
+        self.z[t], self.psi[t] = z, estimate
+
+    def episode(self, e: int, outcome: Outcome, ended_by: str, role: int | None) -> RolloutEpisode:
+        steps = int(outcome.lengths[e])
+        return RolloutEpisode(
+            states=np.concatenate([self.states[:steps, e], self.final[steps - 1, e][None]]),
+            actions=self.actions[:steps, e].copy(),
+            z=self.z[:steps, e].copy(),
+            psi=self.psi[:steps, e].copy(),
+            reward=self.reward[:steps, e].copy() if self.discriminator is not None else None,
+            success=bool(outcome.success[e]),
+            ended_by=str(ended_by),
+            role=role,
+            partner_strategy=self.strategy[:steps, e].copy() if self.has_strategies else None,
+            role_probabilities=None if self.probabilities is None else self.probabilities[:steps, e].copy(),
+            acting_role=self.acting[:steps, e].copy() if self.switch else None,
+        )
 
 
 def rollout_prefix(index: int) -> str:
