@@ -58,18 +58,18 @@ def history_windows(states: np.ndarray, history: int) -> tuple[np.ndarray, np.nd
 @torch.no_grad()
 def psi_codes(policy: CogailPolicy, episodes: Sequence[Frames]) -> list[np.ndarray]:
     """(T_e, d) ψ codes of every frame of each episode, all frames in one batch."""
-    config, model = policy.config, policy.model
+    config = policy.config
     was_training = policy.training
     policy.eval()
     windows, pads = zip(*(history_windows(e.states, config.history) for e in episodes), strict=True)
-    device = model.log_std.device
+    device = policy.model.log_std.device
     batch = {
         OBS_STATE: torch.from_numpy(np.concatenate(windows)).to(device),
         OBS_STATE_IS_PAD: torch.from_numpy(np.concatenate(pads)).to(device),
     }
     obs = policy.history_from_batch(batch)
     human = np.concatenate([e.actions[:, : config.human_action_dim] for e in episodes])
-    codes = model.psi(obs, torch.from_numpy(human).to(device=device, dtype=obs.dtype)).cpu().numpy()
+    codes = policy.infer_codes(obs, torch.from_numpy(human).to(device)).cpu().numpy()
     policy.train(was_training)
     return np.split(codes, np.cumsum([len(e) for e in episodes])[:-1])
 

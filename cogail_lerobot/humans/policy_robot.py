@@ -9,12 +9,10 @@ and kept per step for the rerun recording.
 from __future__ import annotations
 
 import numpy as np
-import torch
-from lerobot.utils.constants import OBS_STATE
 
-from cogail_lerobot.policies.cogail.configuration_cogail import OBS_HUMAN_ACTION
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
 from cogail_lerobot.policies.cogail_role_switch.modeling_cogail_role_switch import CogailRoleSwitchPolicy
+from cogail_lerobot.rollouts.seats import PolicySeat
 from cogail_lerobot.viz.rollout import check_policy
 
 ROLE_NAMES = ("human first", "robot first")
@@ -22,44 +20,28 @@ ROLE_NAMES = ("human first", "robot first")
 
 
 class PolicyRobot:
-    """A co-policy or a role switch playing the robot (agent 1) with a person as the human."""
+    """A co-policy or a role switch playing the robot (agent 1) with a person as the human: the episode
+    engine's ``PolicySeat`` for one episode, stepped by the window's ticks."""
 
     def __init__(self, policy: CogailPolicy | CogailRoleSwitchPolicy, where: str):
-        self.policy = check_policy(policy, where, "fetch_quest")
+        self.seat = PolicySeat(check_policy(policy, where, "fetch_quest"))
         self.title = f"{policy.name} policy"
-        self._device = next(policy.parameters()).device
-        self._trace: dict[str, np.ndarray] = {}
 
     def reset(self) -> None:
-        if isinstance(self.policy, CogailPolicy):
-            self.policy.config.z_mode = "infer"
-        self.policy.reset()
-        self._trace = {}
+        self.seat.start(np.zeros((1, 0), np.float32))
 
-    @torch.no_grad()
     def act(self, state: np.ndarray, human: np.ndarray, moves: np.ndarray) -> np.ndarray:
-        batch = {
-            OBS_STATE: torch.as_tensor(state, dtype=torch.float32, device=self._device)[None],
-            OBS_HUMAN_ACTION: torch.as_tensor(human, dtype=torch.float32, device=self._device)[None],
-        }
-        action = self.policy.select_action(batch)[0].cpu().numpy()
-        if isinstance(self.policy, CogailRoleSwitchPolicy):
-            self._trace = {
-                "role_probabilities": self.policy.last_probabilities[0].cpu().numpy(),
-                "acting_role": self.policy.last_roles[0].cpu().numpy(),
-            }
-        else:
-            self._trace = {"z": self.policy.last_codes[0].cpu().numpy()}
-        return action
+        history = np.asarray(state, np.float32)[None]
+        return self.seat.act(None, history, np.asarray(human, np.float32)[None])[0]
 
     def status(self) -> str:
-        if "acting_role" in self._trace:
-            role = int(self._trace["acting_role"])
-            p = float(self._trace["role_probabilities"][role])
-            return f"acts as {ROLE_NAMES[role]} (p {p:.2f})"
-        if self._trace.get("z") is not None and self._trace["z"].size:
-            return "z = (" + ", ".join(f"{v:+.2f}" for v in self._trace["z"]) + ")"
+        last = self.trace()
+        if "acting_role" in last:
+            role = int(last["acting_role"])
+            return f"acts as {ROLE_NAMES[role]} (p {float(last['role_probabilities'][role]):.2f})"
+        if last.get("z") is not None and last["z"].size:
+            return "z = (" + ", ".join(f"{v:+.2f}" for v in last["z"]) + ")"
         return ""
 
     def trace(self) -> dict[str, np.ndarray]:
-        return dict(self._trace)
+        return {key: value[0] for key, value in self.seat.last.items()}
