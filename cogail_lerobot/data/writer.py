@@ -16,11 +16,10 @@ import contextlib
 import json
 import shutil
 import tempfile
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
-from lerobot.datasets import dataset_writer
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.utils.constants import ACTION, OBS_STATE
 from tqdm.auto import tqdm
@@ -34,6 +33,7 @@ from cogail_lerobot.data.schema import (
     SUCCESS,
     dataset_features,
 )
+from cogail_lerobot.lerobot_compat import skip_image_embedding
 
 COGAIL_META_PATH = "meta/cogail.json"
 """Project metadata inside a dataset root: split, per-episode labels and source ids, provenance."""
@@ -183,27 +183,10 @@ def _check_destination(root: Path, overwrite: bool) -> None:
         )
 
 
-@contextlib.contextmanager
-def _state_only_saving(dataset: LeRobotDataset) -> Iterator[None]:
-    """Skip LeRobot's image-embedding pass while saving episodes that hold no images.
-
-    lerobot 0.6.1 runs ``datasets.map`` row by row over every saved episode to embed image bytes, even
-    when no feature is an image; for state-only data it returns the table unchanged and costs ~90% of
-    the saving time (a 180-episode dataset: about a minute instead of a few seconds).
-    """
-    if dataset.meta.camera_keys:
-        yield
-        return
-    embed_images = dataset_writer.embed_images
-    dataset_writer.embed_images = _keep_as_is
-    try:
-        yield
-    finally:
-        dataset_writer.embed_images = embed_images
-
-
-def _keep_as_is(ep_dataset):
-    return ep_dataset
+def _state_only_saving(dataset: LeRobotDataset) -> contextlib.AbstractContextManager:
+    """Save episodes without LeRobot's image-embedding pass when the dataset holds no images: a pass
+    that leaves state-only episodes as they are and costs most of the saving time."""
+    return contextlib.nullcontext() if dataset.meta.camera_keys else skip_image_embedding()
 
 
 def _add_episode(dataset: LeRobotDataset, episode: Episode) -> None:

@@ -2,9 +2,11 @@
 and alpha-2's ``cogail_role_detector`` and ``cogail_role_switch``.
 
 Importing this package registers their configs with LeRobot (the modeling and processor modules load
-when a policy is asked for) and makes LeRobot's batch converter keep the dataset's label columns.
+when a policy is asked for) and the processor step that carries the dataset's label columns through
+their pipelines (``labels``), which LeRobot must know before it loads a saved pipeline.
 """
 
+from cogail_lerobot.policies import labels  # noqa: F401  (registers the label-columns step)
 from cogail_lerobot.policies.cogail.configuration_cogail import OBS_HUMAN_ACTION, CogailConfig
 from cogail_lerobot.policies.cogail_alpha1.configuration_cogail_alpha1 import CogailAlpha1Config
 from cogail_lerobot.policies.cogail_bc.configuration_cogail_bc import CogailBcConfig
@@ -12,10 +14,7 @@ from cogail_lerobot.policies.cogail_role_detector.configuration_cogail_role_dete
     CogailRoleDetectorConfig,
 )
 from cogail_lerobot.policies.cogail_role_switch.configuration_cogail_role_switch import CogailRoleSwitchConfig
-from cogail_lerobot.policies.labels import keep_labels_as_complementary_data
 from cogail_lerobot.policies.ma_gail.configuration_ma_gail import MaGailConfig
-
-keep_labels_as_complementary_data()
 
 __all__ = [
     "OBS_HUMAN_ACTION",

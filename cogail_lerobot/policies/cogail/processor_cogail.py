@@ -8,6 +8,7 @@ import torch
 from lerobot.processor import PolicyAction, PolicyProcessorPipeline, make_default_pre_post_processors
 
 from cogail_lerobot.policies.cogail.configuration_cogail import CogailConfig
+from cogail_lerobot.policies.labels import with_label_columns
 
 
 def make_cogail_pre_post_processors(
@@ -22,7 +23,9 @@ def make_cogail_pre_post_processors(
     Pre-processing renames (identity by default), adds a batch dimension to single observations, moves
     tensors to ``config.device`` and normalises with ``config.normalization_mapping`` (identity by default:
     the states are already scaled). The label columns ``strategy_label`` / ``role_label`` pass through as
-    complementary data (see ``cogail_lerobot.policies.labels``), so ``forward`` receives them while no
-    network reads them. Post-processing unnormalises the action and moves it to the CPU.
+    complementary data (a last step, see ``cogail_lerobot.policies.labels``), so ``forward`` receives them
+    while no network reads them. Post-processing unnormalises the action and moves it to the CPU.
     """
-    return make_default_pre_post_processors(config, dataset_stats, normalizer_device=config.device)
+    return with_label_columns(
+        *make_default_pre_post_processors(config, dataset_stats, normalizer_device=config.device)
+    )

@@ -14,6 +14,7 @@ from torch import Tensor, nn
 from cogail_lerobot.data.schema import STRATEGY_LABEL
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailModel, CogailPolicy, ConcatMLP
 from cogail_lerobot.policies.cogail_alpha1.configuration_cogail_alpha1 import CogailAlpha1Config
+from cogail_lerobot.policies.labels import LABEL_COLUMNS_STEP
 
 LABELLED_DATASET_RECIPE = "cogail dataset build fetch_quest"
 
@@ -60,7 +61,10 @@ class CogailAlpha1Policy(CogailPolicy):
             raise ValueError(
                 f"{self.name} trains its strategy classifier on the demonstrations' `{STRATEGY_LABEL}`, but "
                 f"the batch has none. Train on a dataset with that feature: the recipe "
-                f"`{LABELLED_DATASET_RECIPE}` builds one."
+                f"`{LABELLED_DATASET_RECIPE}` builds one. A preprocessor keeps the feature only if it ends "
+                f"with the `{LABEL_COLUMNS_STEP}` step (policy_preprocessor.json): one saved by an older "
+                "cogail_lerobot lacks it; build the processors afresh (make_pre_post_processors(config, "
+                "dataset_stats=...)) instead of loading those."
             )
         targets = labels.reshape(-1).long()
         if targets.shape[0] != batch_size:

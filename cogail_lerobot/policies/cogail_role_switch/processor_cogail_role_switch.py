@@ -8,6 +8,7 @@ import torch
 from lerobot.processor import PolicyAction, PolicyProcessorPipeline, make_default_pre_post_processors
 
 from cogail_lerobot.policies.cogail_role_switch.configuration_cogail_role_switch import CogailRoleSwitchConfig
+from cogail_lerobot.policies.labels import with_label_columns
 
 
 def make_cogail_role_switch_pre_post_processors(
@@ -20,6 +21,9 @@ def make_cogail_role_switch_pre_post_processors(
     """Creates the role switch's pipelines: batch, device and (identity) normalisation.
 
     The parts read raw states and actions, as the role policies were trained on them, and the detector
-    standardises its own inputs with the statistics saved in its checkpoint.
+    standardises its own inputs with the statistics saved in its checkpoint. The label columns pass
+    through as in the role policies' pipelines.
     """
-    return make_default_pre_post_processors(config, dataset_stats, normalizer_device=config.device)
+    return with_label_columns(
+        *make_default_pre_post_processors(config, dataset_stats, normalizer_device=config.device)
+    )
