@@ -1,6 +1,6 @@
 """Every place the project reaches into LeRobot's internals, each checked against the installed LeRobot.
 
-LeRobot 0.6.1 offers no public hook for two things the project needs, so it uses these internals,
+LeRobot 0.6.1 offers no public hook for three things the project needs, so it uses these internals,
 and only here:
 
 - ``lerobot.datasets.dataset_writer.embed_images``: swapped for the identity while state-only episodes
@@ -9,8 +9,10 @@ and only here:
   with its default batch converter starts with the converter that one of the project's steps names
   (``start_pipelines_with_step_converters``). Pipelines without such a step are left as LeRobot built
   them, so no other policy is affected.
+- ``PreTrainedPolicy._load_as_safetensor``: wrapped by the project's policies (``NamedWeightFileErrors``)
+  so that a damaged weight file ends in an error naming the file, not a raw ``SafetensorError``.
 
-Each is checked when first used (the pipeline hook at import); a LeRobot that moved one
+Each is checked when first used (the pipeline and policy hooks at import); a LeRobot that moved one
 raises ``LeRobotCompatError`` naming the attribute, the installed version and the one this code was
 written against.
 """
@@ -20,11 +22,15 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import functools
+import inspect
 from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
 
 import lerobot
 from lerobot.processor import converters
 from lerobot.processor.pipeline import DataProcessorPipeline, ProcessorStep
+from safetensors import SafetensorError
 
 LEROBOT_VERSION = "0.6.1"
 """The LeRobot version whose internals this module was written against (pyproject.toml pins it)."""
@@ -32,6 +38,10 @@ LEROBOT_VERSION = "0.6.1"
 
 class LeRobotCompatError(ImportError):
     """The installed LeRobot lacks an internal the project relies on (renamed, moved or reshaped)."""
+
+
+class DamagedCheckpointError(ValueError):
+    """A policy's weight file exists but cannot be read as safetensors (truncated, or another format)."""
 
 
 def _incompatible(what: str, needed_for: str) -> LeRobotCompatError:
@@ -126,3 +136,53 @@ def _with_step_converter(post_init: Callable[[DataProcessorPipeline], None]) -> 
                 return
 
     return __post_init__
+
+
+# --- Reading a policy's weights --------------------------------------------------------------------
+
+
+@functools.cache
+def _check_policy_internals() -> None:
+    from lerobot.policies.pretrained import PreTrainedPolicy
+
+    load = inspect.getattr_static(PreTrainedPolicy, "_load_as_safetensor", None)
+    parameters = list(inspect.signature(PreTrainedPolicy._load_as_safetensor).parameters) if load else []
+    if not isinstance(load, classmethod) or parameters != ["model", "model_file", "map_location", "strict"]:
+        raise _incompatible(
+            "lerobot.policies.pretrained.PreTrainedPolicy._load_as_safetensor(model, model_file, "
+            "map_location, strict)",
+            "to name a damaged weight file when a policy loads",
+        )
+
+
+class NamedWeightFileErrors:
+    """Mixin for the project's policies, before ``PreTrainedPolicy`` in the bases: a damaged
+    ``model.safetensors`` fails with a ``DamagedCheckpointError`` that names the file and what to do.
+
+    Every load of a policy's weights goes through ``_load_as_safetensor``: ``from_pretrained``,
+    LeRobot's ``make_policy`` (lerobot-train, lerobot-eval) and every ``cogail`` command, the role
+    switch's parts included.
+    """
+
+    def __init_subclass__(cls, **kwargs):
+        _check_policy_internals()
+        super().__init_subclass__(**kwargs)
+
+    @classmethod
+    def _load_as_safetensor(cls, model: Any, model_file: str, map_location: str, strict: bool) -> Any:
+        try:
+            return super()._load_as_safetensor(model, model_file, map_location, strict)
+        except SafetensorError as error:
+            raise damaged_checkpoint_error(model_file, error) from error
+
+
+def damaged_checkpoint_error(path: str | Path, error: Exception) -> DamagedCheckpointError:
+    """The error for a weight file at ``path`` that safetensors could not read (``error``)."""
+    path = Path(path)
+    size = path.stat().st_size if path.is_file() else 0
+    return DamagedCheckpointError(
+        f"{path} is damaged: it is not a complete safetensors file ({size} bytes; safetensors: {error}). "
+        "A download or copy was probably cut short, or another file was saved under that name. Download "
+        "or copy the checkpoint again, retrain it, or pick another checkpoint (e.g. an earlier one under "
+        "OUTPUT_DIR/checkpoints/)."
+    )

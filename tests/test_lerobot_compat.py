@@ -10,14 +10,14 @@ import torch
 from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.datasets import dataset_writer
 from lerobot.policies.act.configuration_act import ACTConfig
-from lerobot.policies.factory import make_pre_post_processors
+from lerobot.policies.factory import get_policy_class, make_pre_post_processors
 from lerobot.processor import TransitionKey, batch_to_transition, converters
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
 
 import cogail_lerobot  # noqa: F401  (imports every patch the project makes)
 from cogail_lerobot import lerobot_compat
 from cogail_lerobot.data.schema import LABEL_KEYS, ROLE_LABEL, STRATEGY_LABEL
-from cogail_lerobot.lerobot_compat import LeRobotCompatError
+from cogail_lerobot.lerobot_compat import DamagedCheckpointError, LeRobotCompatError
 from cogail_lerobot.policies import CogailAlpha1Config, CogailConfig
 from cogail_lerobot.policies.labels import LABEL_COLUMNS_STEP
 
@@ -100,7 +100,45 @@ def test_image_embedding_is_skipped_only_inside_the_block():
     assert dataset_writer.embed_images is original
 
 
+def saved_policy(tmp_path):
+    config = CogailAlpha1Config(device="cpu", z_seed=0)
+    config.input_features = {OBS_STATE: PolicyFeature(type=FeatureType.STATE, shape=(10,))}
+    config.output_features = {ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(4,))}
+    path = tmp_path / "pretrained_model"
+    get_policy_class(config.type)(config).save_pretrained(path)
+    return path
+
+
+@pytest.mark.parametrize(
+    "damage",
+    [
+        pytest.param(lambda data: data[: len(data) // 2], id="truncated"),
+        pytest.param(lambda data: data[:5], id="truncated-in-header"),
+        pytest.param(lambda data: b"", id="empty"),
+        pytest.param(lambda data: b"<!DOCTYPE html><title>404</title>\n", id="not-safetensors"),
+    ],
+)
+def test_loading_a_damaged_weight_file_names_it_and_says_what_to_do(tmp_path, damage):
+    path = saved_policy(tmp_path)
+    weights = path / "model.safetensors"
+    weights.write_bytes(damage(weights.read_bytes()))
+    with pytest.raises(DamagedCheckpointError) as raised:
+        get_policy_class("cogail_alpha1").from_pretrained(path)
+    message = str(raised.value)
+    assert str(weights) in message
+    assert "Download or copy the checkpoint again, retrain it, or pick another checkpoint" in message
+    assert isinstance(raised.value, ValueError)  # the commands report ValueErrors as bad input
+
+
 def test_a_lerobot_whose_pipelines_changed_converter_is_named(monkeypatch):
     monkeypatch.setattr(converters, "batch_to_transition", lambda batch: batch)
     with pytest.raises(LeRobotCompatError, match=r"DataProcessorPipeline.*batch_to_transition"):
         lerobot_compat._check_pipeline_internals()
+
+
+def test_a_lerobot_whose_weight_loader_changed_is_named(monkeypatch):
+    from lerobot.policies.pretrained import PreTrainedPolicy
+
+    monkeypatch.delattr(PreTrainedPolicy, "_load_as_safetensor")
+    with pytest.raises(LeRobotCompatError, match=r"PreTrainedPolicy\._load_as_safetensor.*installed lerobot"):
+        lerobot_compat._check_policy_internals.__wrapped__()

@@ -152,6 +152,16 @@ def test_replay_command_rejects_a_folder_that_is_not_a_checkpoint(tmp_path, caps
     assert "--policy.path=CKPT (or --robot=scripted)" in capsys.readouterr().err
 
 
+def test_replay_command_names_a_truncated_weight_file(capsys, make_tiny_dataset, make_checkpoint):
+    root, checkpoint = make_tiny_dataset(num_train=1, num_heldout=1), make_checkpoint()
+    weights = checkpoint / "model.safetensors"
+    weights.write_bytes(weights.read_bytes()[:1000])
+    assert commands.main(["replay", f"--policy.path={checkpoint}", f"--dataset.root={root}"]) == 2
+    last_line = capsys.readouterr().err.strip().splitlines()[-1]
+    assert last_line.startswith(f"cogail eval replay: error: {weights} is damaged")
+    assert "pick another checkpoint" in last_line
+
+
 def test_replay_command_seats_the_scripted_robot_with_unused_noise_seeds(scripted, tmp_path, capsys):
     dataset, episodes, _ = scripted
     argv = [

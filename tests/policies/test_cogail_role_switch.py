@@ -17,6 +17,7 @@ from lerobot.policies.factory import get_policy_class, make_policy, make_pre_pos
 from lerobot.utils.constants import ACTION, OBS_STATE
 
 from cogail_lerobot.envs.configs import FetchQuestEnvConfig
+from cogail_lerobot.lerobot_compat import DamagedCheckpointError
 from cogail_lerobot.policies import (
     OBS_HUMAN_ACTION,
     CogailConfig,
@@ -226,6 +227,15 @@ def test_loading_a_checkpoint_without_a_part_names_it(tmp_path):
     for file in (tmp_path / "ckpt" / "detector").iterdir():
         file.unlink()
     with pytest.raises(FileNotFoundError, match="lacks its part 'detector'"):
+        CogailRoleSwitchPolicy.from_pretrained(tmp_path / "ckpt")
+
+
+@pytest.mark.parametrize("part", ["detector", "role_1"])
+def test_loading_a_checkpoint_with_a_truncated_part_names_its_file(tmp_path, part):
+    switch().save_pretrained(tmp_path / "ckpt")
+    weights = tmp_path / "ckpt" / part / "model.safetensors"
+    weights.write_bytes(weights.read_bytes()[:-8])
+    with pytest.raises(DamagedCheckpointError, match=f"{weights} is damaged"):
         CogailRoleSwitchPolicy.from_pretrained(tmp_path / "ckpt")
 
 

@@ -21,6 +21,7 @@ from torch import Tensor, nn
 from torch.distributions import Normal
 
 from cogail_lerobot.data.schema import STRATEGY_LABEL
+from cogail_lerobot.lerobot_compat import NamedWeightFileErrors
 from cogail_lerobot.policies.cogail.configuration_cogail import OBS_HUMAN_ACTION, CogailConfig
 
 logger = logging.getLogger(__name__)
@@ -28,7 +29,7 @@ logger = logging.getLogger(__name__)
 OBS_STATE_IS_PAD = OBS_STATE + "_is_pad"
 
 
-class CogailPolicy(PreTrainedPolicy):
+class CogailPolicy(NamedWeightFileErrors, PreTrainedPolicy):
     """Co-GAIL co-policy: actor, critic, state-independent log-std and strategy recognition net ψ."""
 
     config_class = CogailConfig

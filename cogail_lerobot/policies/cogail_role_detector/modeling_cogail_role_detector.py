@@ -18,6 +18,7 @@ from lerobot.utils.constants import ACTION, OBS_STATE
 from torch import Tensor, nn
 
 from cogail_lerobot.data.schema import ROLE_LABEL
+from cogail_lerobot.lerobot_compat import NamedWeightFileErrors
 from cogail_lerobot.policies.cogail.configuration_cogail import OBS_HUMAN_ACTION
 from cogail_lerobot.policies.cogail_role_detector.configuration_cogail_role_detector import (
     CogailRoleDetectorConfig,
@@ -29,7 +30,7 @@ STD_FLOOR = 1e-2
 otherwise turn any small deviation seen online into a huge input."""
 
 
-class CogailRoleDetectorPolicy(PreTrainedPolicy):
+class CogailRoleDetectorPolicy(NamedWeightFileErrors, PreTrainedPolicy):
     """Role detector: per-step role probabilities from the episode so far.
 
     It is a ``PreTrainedPolicy`` although it never acts, because that is what LeRobot saves, loads,
