@@ -29,7 +29,8 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.utils import constants
 
 from cogail_lerobot.data.episode import Episode
-from cogail_lerobot.data.writer import load_metadata, write_dataset
+from cogail_lerobot.data.metadata import load_metadata
+from cogail_lerobot.data.writer import write_dataset
 from cogail_lerobot.envs.fetch_quest.layout import ACTION_NAMES, MAX_STEPS, STATE_NAMES
 from cogail_lerobot.resources import resource
 
@@ -383,36 +384,35 @@ def summarize(root: str | Path) -> str:
     """A human-readable summary of a cogail dataset: per split counts, labels, lengths, success."""
     root = Path(root).expanduser()
     meta = load_metadata(root)
-    info = LeRobotDatasetMetadata(meta["repo_id"], root=root)
-    records = meta["episodes"]
+    info = LeRobotDatasetMetadata(meta.repo_id, root=root)
     lengths = np.asarray(info.episodes["length"]) if info.total_episodes else np.zeros(0, np.int64)
-    recipe = meta.get("provenance", {}).get("recipe", {})
+    recipe = meta.recipe
     source = f"{recipe.get('source')} recipe {recipe.get('name')!r}" if recipe else "unknown source"
     lines = [
-        f"{meta['repo_id']} at {root}",
+        f"{meta.repo_id} at {root}",
         f"  {info.total_episodes} episodes, {info.total_frames} frames, {info.fps} fps, from the {source}",
         f"  {'split':<10}{'episodes':>9}{'frames':>8}{'mean len':>10}{'success':>9}  "
         f"{'per strategy':<22}per role",
     ]
-    groups = dict(meta["cogail_split"])
+    groups = {name: list(indices) for name, indices in meta.split.items()}
     if len(groups) > 1:
-        groups["all"] = [r["episode_index"] for r in records]
+        groups["all"] = [r.episode_index for r in meta.episodes]
     for name, indices in groups.items():
-        chosen = [records[i] for i in indices]
+        chosen = [meta.records[i] for i in indices]
         n = len(chosen)
         frames = int(lengths[indices].sum()) if n else 0
         mean = frames / n if n else 0.0
-        success = sum(r["success"] for r in chosen) / n if n else 0.0
-        per_strategy = " ".join(f"{k}:{v}" for k, v in sorted(Counter(r["strategy"] for r in chosen).items()))
-        per_role = " ".join(f"{k}:{v}" for k, v in sorted(Counter(r["role"] for r in chosen).items()))
+        success = sum(r.success for r in chosen) / n if n else 0.0
+        per_strategy = " ".join(f"{k}:{v}" for k, v in sorted(Counter(r.strategy for r in chosen).items()))
+        per_role = " ".join(f"{k}:{v}" for k, v in sorted(Counter(r.role for r in chosen).items()))
         lines.append(
             f"  {name:<10}{n:>9}{frames:>8}{mean:>10.1f}{success:>9.0%}  {per_strategy:<22}{per_role}"
         )
-    dropped = meta.get("provenance", {}).get("dropped")
+    dropped = meta.provenance.get("dropped")
     if dropped is not None:
         counts = ", ".join(f"{split} {int(np.sum(per))}" for split, per in dropped.items())
         lines.append(f"  failed demonstrations dropped and replaced by the next seed: {counts}")
-    failures = meta.get("provenance", {}).get("failures")
+    failures = meta.provenance.get("failures")
     if failures:
         causes = ", ".join(f"{cause} {count}" for cause, count in failures.items())
         lines.append(f"  dropped demonstrations by cause: {causes}")

@@ -20,7 +20,7 @@ SPLIT_INFO_KEY = "cogail_split"
 """Key in the dataset's ``meta/cogail.json`` holding {"train": [episode indices], "heldout": [...], ...}.
 
 Not in ``meta/info.json``: LeRobot drops unknown keys there when loading and rewrites the file on every
-save. Read it with ``cogail_lerobot.data.writer.load_split``."""
+save. Read it as ``cogail_lerobot.data.metadata.load_metadata(root).split``."""
 DONE = "next.done"
 SUCCESS = "next.success"
 

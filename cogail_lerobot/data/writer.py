@@ -3,8 +3,7 @@
 Everything goes through LeRobot's own ``LeRobotDataset.create`` / ``add_frame`` / ``save_episode`` /
 ``finalize``, so the result loads, trains and pushes like any LeRobot dataset. What LeRobot has no
 place for (the train/held-out split, per-episode strategy, role and source id) lives in
-``meta/cogail.json``: LeRobot drops unknown keys of ``meta/info.json`` when it loads it and rewrites the
-file on every saved episode, so an extra key there would not survive.
+``meta/cogail.json`` (``cogail_lerobot.data.metadata``, whose readers are importable from here too).
 
 The dataset is built in a temporary folder next to the destination and moved into place at the end,
 so a failure never leaves a half-written dataset at ``root``.
@@ -13,7 +12,6 @@ so a failure never leaves a half-written dataset at ``root``.
 from __future__ import annotations
 
 import contextlib
-import json
 import shutil
 import tempfile
 from collections.abc import Mapping, Sequence
@@ -25,18 +23,26 @@ from lerobot.utils.constants import ACTION, OBS_STATE
 from tqdm.auto import tqdm
 
 from cogail_lerobot.data.episode import Episode
-from cogail_lerobot.data.schema import (
-    DONE,
-    ROLE_LABEL,
-    SPLIT_INFO_KEY,
-    STRATEGY_LABEL,
-    SUCCESS,
-    dataset_features,
+from cogail_lerobot.data.metadata import (
+    COGAIL_META_PATH,
+    DatasetMetadata,
+    EpisodeRecord,
+    load_metadata,
+    load_split,
+    write_metadata,
 )
+from cogail_lerobot.data.schema import DONE, ROLE_LABEL, STRATEGY_LABEL, SUCCESS, dataset_features
 from cogail_lerobot.lerobot_compat import skip_image_embedding
 
-COGAIL_META_PATH = "meta/cogail.json"
-"""Project metadata inside a dataset root: split, per-episode labels and source ids, provenance."""
+__all__ = [
+    "COGAIL_META_PATH",
+    "DatasetExistsError",
+    "load_metadata",
+    "load_split",
+    "open_dataset",
+    "write_dataset",
+]
+
 # State-only data never needs a video decoder; naming one stops LeRobot probing torchcodec, which
 # prints a long traceback on machines without FFmpeg's shared libraries.
 _VIDEO_BACKEND = "pyav"
@@ -89,13 +95,13 @@ def write_dataset(
                 _add_episode(dataset, episode)
                 dataset.save_episode()
         dataset.finalize()
-        meta = {
-            "repo_id": repo_id,
-            SPLIT_INFO_KEY: split,
-            "episodes": [_episode_record(i, ep) for i, ep in enumerate(episodes)],
-            "provenance": dict(provenance or {}),
-        }
-        (build_root / COGAIL_META_PATH).write_text(json.dumps(meta, indent=2) + "\n")
+        metadata = DatasetMetadata(
+            repo_id=repo_id,
+            split=split,
+            episodes=tuple(EpisodeRecord.of(i, episode) for i, episode in enumerate(episodes)),
+            provenance=provenance or {},
+        )
+        write_metadata(build_root, metadata)
         _move_into_place(build_root, root, staging)
     except BaseException:
         if dataset is not None:
@@ -109,26 +115,10 @@ def write_dataset(
     return LeRobotDataset(repo_id, root=root, video_backend=_VIDEO_BACKEND)
 
 
-def load_metadata(root: str | Path) -> dict:
-    """The project metadata of a dataset written by ``write_dataset`` (``meta/cogail.json``)."""
-    path = Path(root).expanduser() / COGAIL_META_PATH
-    if not path.is_file():
-        raise FileNotFoundError(
-            f"{path} not found: {root} is not a dataset written by cogail (or not a dataset at all). "
-            "Build one with `cogail dataset build <recipe> --root DIR`."
-        )
-    return json.loads(path.read_text())
-
-
-def load_split(root: str | Path) -> dict[str, list[int]]:
-    """Episode indices per split name (e.g. ``{"train": [...], "heldout": [...]}``) of a dataset."""
-    return {name: list(indices) for name, indices in load_metadata(root)[SPLIT_INFO_KEY].items()}
-
-
 def open_dataset(root: str | Path, **kwargs) -> LeRobotDataset:
     """Open a local cogail dataset for reading without knowing its repo id (it is in the metadata)."""
     root = Path(root).expanduser()
-    return LeRobotDataset(load_metadata(root)["repo_id"], root=root, video_backend=_VIDEO_BACKEND, **kwargs)
+    return LeRobotDataset(load_metadata(root).repo_id, root=root, video_backend=_VIDEO_BACKEND, **kwargs)
 
 
 def _check_episodes(episodes: Sequence[Episode], state_dim: int, action_dim: int) -> None:
@@ -210,17 +200,6 @@ def _add_episode(dataset: LeRobotDataset, episode: Episode) -> None:
                 "task": episode.task,
             }
         )
-
-
-def _episode_record(index: int, episode: Episode) -> dict:
-    return {
-        "episode_index": index,
-        "strategy": int(episode.strategy),
-        "role": int(episode.role),
-        "source_id": int(episode.source_id),
-        "success": bool(episode.success),
-        "length": len(episode),
-    }
 
 
 def _move_into_place(build_root: Path, root: Path, staging: Path) -> None:

@@ -111,8 +111,8 @@ def run_replay(args: argparse.Namespace) -> tuple[dict, Path]:
     from lerobot.policies.factory import get_policy_class
 
     import cogail_lerobot  # noqa: F401  (registers the policy types)
+    from cogail_lerobot.data.metadata import load_metadata
     from cogail_lerobot.data.recipes import default_root
-    from cogail_lerobot.data.writer import load_metadata, load_split
     from cogail_lerobot.evaluation.replay import load_replay_demos, replay_evaluate, scripted_reference
     from cogail_lerobot.gail.simulators import TRAINING_ENVS
 
@@ -128,12 +128,12 @@ def run_replay(args: argparse.Namespace) -> tuple[dict, Path]:
         raise ValueError("Name the dataset: --dataset.root=DIR or --dataset.repo_id=REPO_ID.")
     root = args.dataset_root or default_root(args.dataset_repo_id)
     metadata = load_metadata(root)
-    repo_id = args.dataset_repo_id or metadata["repo_id"]
-    split = load_split(root)
+    repo_id = args.dataset_repo_id or metadata.repo_id
+    split = metadata.split
     if args.split not in split:
         raise ValueError(f"Dataset at {root} has no split {args.split!r}; it has {sorted(split)}.")
     dataset = LeRobotDataset(repo_id, root=root, video_backend="pyav")
-    episodes = split[args.split]
+    episodes = list(split[args.split])
     env = TRAINING_ENVS[args.env_type] if args.env_type else None
     demos = load_replay_demos(dataset, episodes, env)
 

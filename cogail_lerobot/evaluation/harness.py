@@ -112,21 +112,21 @@ def open_eval_dataset(args: argparse.Namespace):
     """(dataset, root, metadata, episode indices of ``args.split``) of the dataset the flags name."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+    from cogail_lerobot.data.metadata import load_metadata
     from cogail_lerobot.data.recipes import default_root
-    from cogail_lerobot.data.writer import load_metadata
 
     if args.dataset_root is None and args.dataset_repo_id is None:
         raise ValueError("Name the dataset: --dataset.root=DIR or --dataset.repo_id=REPO_ID.")
     root = args.dataset_root or default_root(args.dataset_repo_id)
     metadata = load_metadata(root)
-    split = metadata["cogail_split"]
+    split = metadata.split
     if args.split not in split or not split[args.split]:
         raise ValueError(
             f"Dataset at {root} has no episodes in split {args.split!r}; its splits are {sorted(split)}."
         )
-    repo_id = args.dataset_repo_id or metadata["repo_id"]
+    repo_id = args.dataset_repo_id or metadata.repo_id
     dataset = LeRobotDataset(repo_id, root=root, video_backend="pyav")
-    return dataset, root, metadata, [int(i) for i in split[args.split]]
+    return dataset, root, metadata, list(split[args.split])
 
 
 def versions() -> dict[str, str]:

@@ -20,10 +20,11 @@ from __future__ import annotations
 
 import argparse
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from cogail_lerobot.data.metadata import DatasetMetadata, EpisodeRecord
 from cogail_lerobot.evaluation import harness
 from cogail_lerobot.evaluation.codes import DemoFrames, demo_codes, load_demo_frames
 from cogail_lerobot.evaluation.interactive import InteractiveResult, play
@@ -90,7 +91,7 @@ def run(args: argparse.Namespace) -> str:
     strategies = np.repeat(np.asarray(args.strategies, dtype=np.int64), args.episodes)
     noise_seeds = {seed: partner_seeds(seed, len(strategies), args.partner_seed_base) for seed in args.seeds}
     check_unused_seeds(metadata, np.concatenate(list(noise_seeds.values())))
-    records = {int(r["episode_index"]): r for r in metadata["episodes"]}
+    records = metadata.records
     roles = {s: strategy_role(s, heldout, records) for s in args.strategies}
 
     bc_memories, bc_info = None, {}
@@ -139,23 +140,27 @@ def run(args: argparse.Namespace) -> str:
     return f"partner success: {', '.join(parts)} ({len(policies)} policies) -> {path}"
 
 
-def dataset_info(root, metadata: dict, split: str, episodes: list[int]) -> dict:
-    return {"root": str(root), "repo_id": metadata["repo_id"], "split": split, "episodes": episodes}
+def dataset_info(root, metadata: DatasetMetadata, split: str, episodes: list[int]) -> dict:
+    return {"root": str(root), "repo_id": metadata.repo_id, "split": split, "episodes": episodes}
 
 
 def prepare_bc_humans(
-    args: argparse.Namespace, dataset, heldout: list[int], records: dict, strategies: Sequence[int]
+    args: argparse.Namespace,
+    dataset,
+    heldout: list[int],
+    records: Mapping[int, EpisodeRecord],
+    strategies: Sequence[int],
 ) -> tuple[dict, dict]:
     """(memories, what each holds) of a BC human per strategy of ``strategies``, from ``heldout`` only."""
-    by_strategy = {s: [e for e in heldout if records[e]["strategy"] == s] for s in strategies}
+    by_strategy = {s: [e for e in heldout if records[e].strategy == s] for s in strategies}
     memories = fit_bc_humans(dataset, by_strategy, args.bc_history, device=args.device)
     info = {s: {"episodes": m.episodes, "frames": len(m.obs)} for s, m in memories.items()}
     return memories, info
 
 
-def strategy_role(strategy: int, episodes: Sequence[int], records: dict[int, dict]) -> int:
+def strategy_role(strategy: int, episodes: Sequence[int], records: Mapping[int, EpisodeRecord]) -> int:
     """The role of a strategy label: the most common role among its episodes, else the demonstrator's."""
-    roles = [int(records[e]["role"]) for e in episodes if records[e]["strategy"] == strategy]
+    roles = [records[e].role for e in episodes if records[e].strategy == strategy]
     return int(np.bincount(roles).argmax()) if roles else strategy % 2
 
 

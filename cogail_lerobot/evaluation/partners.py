@@ -27,6 +27,7 @@ import numpy as np
 import torch
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+from cogail_lerobot.data.metadata import DatasetMetadata
 from cogail_lerobot.data.recipes import MAX_SPLITS, SEED_BLOCK
 from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim
 from cogail_lerobot.gail.expert import load_expert_data
@@ -43,10 +44,10 @@ def partner_seeds(eval_seed: int, count: int, base: int = PARTNER_SEED_BASE) -> 
     return np.arange(start, start + count, dtype=np.int64)
 
 
-def check_unused_seeds(metadata: Mapping, seeds: np.ndarray) -> None:
+def check_unused_seeds(metadata: DatasetMetadata, seeds: np.ndarray) -> None:
     """Refuse partner noise seeds that the dataset's scripted demonstrations could have drawn."""
-    recipe = metadata.get("provenance", {}).get("recipe", {})
-    used = {int(e["source_id"]) for e in metadata.get("episodes", [])}
+    recipe = metadata.recipe
+    used = {record.source_id for record in metadata.episodes}
     clash = sorted(used.intersection(seeds.tolist()))
     if recipe.get("source") in ("scripted", "handover_scripted"):
         first = int(recipe.get("seed", 0)) * MAX_SPLITS * SEED_BLOCK
@@ -60,9 +61,9 @@ def check_unused_seeds(metadata: Mapping, seeds: np.ndarray) -> None:
         )
 
 
-def unused_partner_seeds(metadata: Mapping, count: int, base: int | None = None) -> np.ndarray:
+def unused_partner_seeds(metadata: DatasetMetadata, count: int, base: int | None = None) -> np.ndarray:
     """``count`` noise seeds of evaluation seed 0's block from ``base`` (default ``PARTNER_SEED_BASE``),
-    refused if the dataset whose ``meta/cogail.json`` is ``metadata`` could have drawn them."""
+    refused if the dataset of ``metadata`` could have drawn them."""
     seeds = partner_seeds(0, count, PARTNER_SEED_BASE if base is None else base)
     check_unused_seeds(metadata, seeds)
     return seeds

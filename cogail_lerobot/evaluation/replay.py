@@ -26,7 +26,7 @@ end on their success frame have none, so the relaxed reading is reported beside 
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,7 +35,7 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION
 
-from cogail_lerobot.data.writer import load_metadata
+from cogail_lerobot.data.metadata import DatasetMetadata, load_metadata
 from cogail_lerobot.gail.simulators import (
     Simulator,
     TrainingEnv,
@@ -128,7 +128,7 @@ def load_replay_demos(
     from its ``robot_type``); seeds and roles come from its ``meta/cogail.json``."""
     if env is None:
         env = dataset_env(dataset.meta.robot_type, f"Dataset {dataset.repo_id!r} at {dataset.root}")
-    records = {record["episode_index"]: record for record in load_metadata(dataset.root)["episodes"]}
+    records = load_metadata(dataset.root).records
     missing = [e for e in episodes if e not in records]
     if missing:
         raise ValueError(
@@ -138,9 +138,9 @@ def load_replay_demos(
     return ReplayDemos(
         env=env,
         actions=load_demo_actions(dataset, episodes),
-        seeds=np.array([records[e]["source_id"] for e in episodes], dtype=np.int64),
-        roles=np.array([records[e]["role"] for e in episodes], dtype=np.int64),
-        strategies=np.array([records[e]["strategy"] for e in episodes], dtype=np.int64),
+        seeds=np.array([records[e].source_id for e in episodes], dtype=np.int64),
+        roles=np.array([records[e].role for e in episodes], dtype=np.int64),
+        strategies=np.array([records[e].strategy for e in episodes], dtype=np.int64),
     )
 
 
@@ -200,10 +200,10 @@ def scripted_replay_evaluate(
 
 
 def scripted_reference(
-    demos: ReplayDemos, metadata: Mapping, seed_base: int | None = None, hold_steps: int = 0
+    demos: ReplayDemos, metadata: DatasetMetadata, seed_base: int | None = None, hold_steps: int = 0
 ) -> tuple[ReplayResult, np.ndarray]:
     """``scripted_replay_evaluate`` with the evaluation partners' noise seeds (from ``seed_base``), checked
-    unused by the dataset whose ``meta/cogail.json`` is ``metadata``; returns the result and the seeds."""
+    unused by the dataset of ``metadata``; returns the result and the seeds."""
     from cogail_lerobot.evaluation.partners import unused_partner_seeds
 
     seeds = unused_partner_seeds(metadata, len(demos), seed_base)

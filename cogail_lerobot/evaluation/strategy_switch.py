@@ -157,9 +157,8 @@ def run(args: argparse.Namespace) -> str:
     check_unused_seeds(metadata, np.concatenate(list(noise_seeds.values())))
     bc_memories, bc_info = None, {}
     if args.partner == "bc":
-        records = {int(r["episode_index"]): r for r in metadata["episodes"]}
         strategies = sorted({*old.tolist(), *new.tolist()})
-        bc_memories, bc_info = prepare_bc_humans(args, dataset, heldout, records, strategies)
+        bc_memories, bc_info = prepare_bc_humans(args, dataset, heldout, metadata.records, strategies)
     demos = load_demo_frames(dataset, heldout)
 
     def partner_for(strategies: np.ndarray, seed: int):

@@ -37,8 +37,8 @@ from lerobot.utils.random_utils import set_seed
 from torch import Tensor
 from tqdm.auto import tqdm
 
+from cogail_lerobot.data.metadata import load_metadata
 from cogail_lerobot.data.recipes import build_if_missing, default_root, load_recipe
-from cogail_lerobot.data.writer import load_metadata, load_split
 from cogail_lerobot.evaluation.replay import ReplayDemos, load_replay_demos, replay_evaluate
 from cogail_lerobot.gail.checkpoint import (
     TrainState,
@@ -593,7 +593,7 @@ def _dataset_split(dataset: LeRobotDataset, role: int | None) -> dict[str, list[
     """The dataset's split; with a fixed ``role`` (the handover's ``--env.role``) only the episodes of that
     role, since the rollouts never play the other one."""
     try:
-        split = load_split(dataset.root)
+        metadata = load_metadata(dataset.root)
     except FileNotFoundError:
         logger.warning(
             "%s has no cogail split (meta/cogail.json): training on all %d episodes, no replay evaluation.",
@@ -601,9 +601,10 @@ def _dataset_split(dataset: LeRobotDataset, role: int | None) -> dict[str, list[
             dataset.meta.total_episodes,
         )
         return {"train": list(range(dataset.meta.total_episodes))}
+    split = {name: list(episodes) for name, episodes in metadata.split.items()}
     where = f"Dataset {dataset.repo_id!r} at {dataset.root}"
     if role is not None:
-        in_role = {r["episode_index"] for r in load_metadata(dataset.root)["episodes"] if r["role"] == role}
+        in_role = {record.episode_index for record in metadata.episodes if record.role == role}
         split = {name: [e for e in episodes if e in in_role] for name, episodes in split.items()}
         if not split.get("train"):
             raise ValueError(

@@ -109,12 +109,14 @@ def curves(experiment: Experiment, runs: Sequence[Run], dataset_root: Path) -> F
 
 def _scripted_replay(dataset_root: Path) -> dict:
     """The scripted demonstrator's robot replayed on the dataset's held-out demos (strict ends)."""
-    from cogail_lerobot.data.writer import load_metadata, load_split, open_dataset
+    from cogail_lerobot.data.metadata import load_metadata
+    from cogail_lerobot.data.writer import open_dataset
     from cogail_lerobot.evaluation.replay import load_replay_demos, scripted_reference
 
-    episodes = load_split(dataset_root)["heldout"]
+    metadata = load_metadata(dataset_root)
+    episodes = list(metadata.split["heldout"])
     demos = load_replay_demos(open_dataset(dataset_root), episodes)
-    result, seeds = scripted_reference(demos, load_metadata(dataset_root))
+    result, seeds = scripted_reference(demos, metadata)
     return {
         "label": "scripted demonstrator's robot",
         "success_rate": result.success_rate,
@@ -124,7 +126,8 @@ def _scripted_replay(dataset_root: Path) -> dict:
 
 
 def strategy_space(experiment: Experiment, runs: Sequence[Run], dataset_root: Path) -> Figure:
-    from cogail_lerobot.data.writer import load_split, open_dataset
+    from cogail_lerobot.data.metadata import load_split
+    from cogail_lerobot.data.writer import open_dataset
     from cogail_lerobot.evaluation.codes import demo_codes, load_demo_frames
     from cogail_lerobot.evaluation.metrics import separability
 

@@ -24,7 +24,8 @@ import numpy as np
 import torch
 from lerobot.configs import PreTrainedConfig
 
-from cogail_lerobot.data.writer import load_metadata, load_split, open_dataset
+from cogail_lerobot.data.metadata import load_metadata, load_split
+from cogail_lerobot.data.writer import open_dataset
 from cogail_lerobot.evaluation.replay import ReplayDemos, ReplayResult, load_replay_demos, replay_with
 from cogail_lerobot.policies.cogail_role_switch.configuration_cogail_role_switch import CogailRoleSwitchConfig
 from cogail_lerobot.policies.cogail_role_switch.modeling_cogail_role_switch import CogailRoleSwitchPolicy

@@ -46,7 +46,8 @@ from lerobot.utils.constants import (
 )
 
 from cogail_lerobot.data.episode import Episode
-from cogail_lerobot.data.writer import load_metadata, write_dataset
+from cogail_lerobot.data.metadata import EpisodeRecord, load_metadata
+from cogail_lerobot.data.writer import write_dataset
 from cogail_lerobot.policies.cogail_role_detector.configuration_cogail_role_detector import (
     CogailRoleDetectorConfig,
 )
@@ -202,22 +203,21 @@ def write_role_subsets(
     """Write one dataset per role (``output_dir/role_<r>``, repo id ``<repo_id>_role<r>``) holding the
     episodes of that role, each split of the source kept; returns (root, repo id) per role."""
     meta = load_metadata(dataset.root)
-    records = sorted(meta["episodes"], key=lambda record: record["episode_index"])
-    roles = sorted({int(record["role"]) for record in records})
+    records = sorted(meta.episodes, key=lambda record: record.episode_index)
+    roles = sorted({record.role for record in records})
     if roles != list(range(len(roles))) or len(roles) < 2:
         raise ValueError(
             f"Dataset {dataset.repo_id!r} at {dataset.root} has roles {roles}; a role switch needs episodes "
             "of every role 0, 1, ... (at least two)."
         )
-    split_of = {e: name for name, episodes in meta["cogail_split"].items() for e in episodes}
     episodes = _read_episodes(dataset, records)
     names = {key: dataset.meta.features[key]["names"] for key in (OBS_STATE, ACTION)}
     subsets = []
     for role in roles:
-        mine = [i for i, record in enumerate(records) if record["role"] == role]
+        mine = [i for i, record in enumerate(records) if record.role == role]
         split: dict[str, list[int]] = {}
         for position, i in enumerate(mine):
-            split.setdefault(split_of[records[i]["episode_index"]], []).append(position)
+            split.setdefault(meta.split_of[records[i].episode_index], []).append(position)
         if not split.get("train"):
             raise ValueError(f"Dataset {dataset.repo_id!r} has no train episodes of role {role}.")
         root, repo_id = Path(output_dir) / f"role_{role}", f"{dataset.repo_id}_role{role}"
@@ -232,7 +232,7 @@ def write_role_subsets(
             robot_type=dataset.meta.robot_type,
             provenance={
                 "role_subset_of": {"repo_id": dataset.repo_id, "root": str(dataset.root), "role": role},
-                "source_episodes": [records[i]["episode_index"] for i in mine],
+                "source_episodes": [records[i].episode_index for i in mine],
             },
             progress=progress,
         )
@@ -282,14 +282,14 @@ def _load(path: str | Path, device: str):
     return get_policy_class(config.type).from_pretrained(path, config=config, strict=True)
 
 
-def _read_episodes(dataset: LeRobotDataset, records: list[dict]) -> list[Episode]:
+def _read_episodes(dataset: LeRobotDataset, records: Sequence[EpisodeRecord]) -> list[Episode]:
     """The dataset's episodes, in the order of ``records``, with the labels its metadata holds."""
     keys = [OBS_STATE, ACTION, "episode_index", "task_index"]
     columns = dataset.hf_dataset.with_format("numpy", columns=keys)[:]
     tasks = {int(row.task_index): str(name) for name, row in dataset.meta.tasks.iterrows()}
     order = np.argsort(columns["episode_index"], kind="stable")
     owner = columns["episode_index"][order]
-    bounds = np.searchsorted(owner, [[r["episode_index"], r["episode_index"] + 1] for r in records])
+    bounds = np.searchsorted(owner, [[r.episode_index, r.episode_index + 1] for r in records])
     episodes = []
     for record, (start, stop) in zip(records, bounds, strict=True):
         rows = order[start:stop]
@@ -297,11 +297,11 @@ def _read_episodes(dataset: LeRobotDataset, records: list[dict]) -> list[Episode
             Episode(
                 states=columns[OBS_STATE][rows].astype(np.float32),
                 actions=columns[ACTION][rows].astype(np.float32),
-                success=bool(record["success"]),
-                strategy=int(record["strategy"]),
-                role=int(record["role"]),
+                success=record.success,
+                strategy=record.strategy,
+                role=record.role,
                 task=tasks[int(columns["task_index"][rows[0]])],
-                source_id=int(record["source_id"]),
+                source_id=record.source_id,
             )
         )
     return episodes

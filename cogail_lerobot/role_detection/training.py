@@ -26,7 +26,8 @@ from lerobot.utils.constants import PRETRAINED_MODEL_DIR
 from lerobot.utils.random_utils import set_seed
 from tqdm.auto import tqdm
 
-from cogail_lerobot.data.writer import load_split, open_dataset
+from cogail_lerobot.data.metadata import load_split
+from cogail_lerobot.data.writer import open_dataset
 from cogail_lerobot.policies.cogail_role_detector.configuration_cogail_role_detector import (
     CogailRoleDetectorConfig,
 )

@@ -16,8 +16,9 @@ import rerun as rr
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.utils.constants import ACTION, OBS_STATE
 
-from cogail_lerobot.data.schema import DONE, ROLE_LABEL, SPLIT_INFO_KEY, STRATEGY_LABEL, SUCCESS
-from cogail_lerobot.data.writer import load_metadata, open_dataset
+from cogail_lerobot.data.metadata import load_metadata
+from cogail_lerobot.data.schema import DONE, ROLE_LABEL, STRATEGY_LABEL, SUCCESS
+from cogail_lerobot.data.writer import open_dataset
 from cogail_lerobot.viz.blueprint import SCENE, episode_layout, episodes_blueprint
 from cogail_lerobot.viz.recording import (
     ENTITY_EVENTS,
@@ -92,10 +93,10 @@ def select_episodes(root: Path, total: int, episodes: Sequence[int] | None, spli
     if episodes and split is not None:
         raise ValueError("Pass either --episode or --split, not both.")
     if split is not None:
-        splits = load_metadata(root)[SPLIT_INFO_KEY]
+        splits = load_metadata(root).split
         if split not in splits:
             raise ValueError(f"Dataset at {root} has no split {split!r}; it has {sorted(splits)}.")
-        chosen = [int(i) for i in splits[split]]
+        chosen = list(splits[split])
         if not chosen:
             raise ValueError(f"Split {split!r} of the dataset at {root} holds no episodes.")
         return chosen
@@ -118,8 +119,6 @@ def load_episodes(dataset: LeRobotDataset, root: Path, indices: Sequence[int]) -
     )[:]
     owner = columns["episode_index"]
     meta = load_metadata(root)
-    records = {int(r["episode_index"]): r for r in meta.get("episodes", [])}
-    split_of = {int(i): name for name, members in meta[SPLIT_INFO_KEY].items() for i in members}
     episodes = []
     for index in indices:
         rows = np.flatnonzero(owner == index)
@@ -127,7 +126,7 @@ def load_episodes(dataset: LeRobotDataset, root: Path, indices: Sequence[int]) -
             raise ValueError(f"Dataset at {root} holds no frames of episode {index}.")
         frames = {key: np.asarray(columns[key][rows]).reshape(len(rows)) for key in per_frame}
         task = " / ".join(dataset.meta.episodes[index]["tasks"])
-        record = records.get(index, {})
+        record = meta.records.get(index)
         success = frames.get(SUCCESS, np.zeros(len(rows), dtype=bool)).astype(bool)
         episodes.append(
             EpisodeFrames(
@@ -142,12 +141,12 @@ def load_episodes(dataset: LeRobotDataset, root: Path, indices: Sequence[int]) -
                 success=success,
                 info={
                     "task": task,
-                    "split": split_of.get(index, "none"),
+                    "split": meta.split_of.get(index, "none"),
                     "strategy": int(frames[STRATEGY_LABEL][0]),
                     "role": int(frames[ROLE_LABEL][0]),
-                    "success": bool(record.get("success", success.any())),
+                    "success": bool(success.any()) if record is None else record.success,
                     "length": len(rows),
-                    "source id": record.get("source_id", "unknown"),
+                    "source id": "unknown" if record is None else record.source_id,
                 },
             )
         )

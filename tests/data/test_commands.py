@@ -8,8 +8,8 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from cogail_lerobot import cli
 from cogail_lerobot.data import recipes
 from cogail_lerobot.data.commands import main
+from cogail_lerobot.data.metadata import load_metadata, load_split
 from cogail_lerobot.data.recipes import Recipe, build_dataset, load_recipe, summarize
-from cogail_lerobot.data.writer import load_metadata, load_split
 from cogail_lerobot.experts import fetch_quest
 
 TINY = "fetch_quest_tiny"
@@ -36,24 +36,24 @@ def test_build_writes_the_recipe_split_and_prints_the_summary(tmp_path, capsys):
 
     split = load_split(root)
     assert split == {"train": [0, 1, 2, 3], "heldout": [4, 5, 6, 7]}
-    records = load_metadata(root)["episodes"]
-    assert [r["strategy"] for r in records] == [0, 1, 2, 3] * 2
-    assert [r["role"] for r in records] == [0, 1, 0, 1] * 2
-    assert all(r["success"] for r in records)
-    train_seeds = {records[i]["source_id"] for i in split["train"]}
-    heldout_seeds = {records[i]["source_id"] for i in split["heldout"]}
+    records = load_metadata(root).episodes
+    assert [r.strategy for r in records] == [0, 1, 2, 3] * 2
+    assert [r.role for r in records] == [0, 1, 0, 1] * 2
+    assert all(r.success for r in records)
+    train_seeds = {records[i].source_id for i in split["train"]}
+    heldout_seeds = {records[i].source_id for i in split["heldout"]}
     assert not train_seeds & heldout_seeds
 
     dataset = LeRobotDataset("cogail/fetch_quest_tiny", root=root)
     assert dataset.num_episodes == 8
-    assert dataset.num_frames == sum(r["length"] for r in records)
+    assert dataset.num_frames == sum(r.length for r in records)
 
 
 def test_build_without_root_lands_where_lerobot_looks(isolated_hf_home):
     dataset = build_dataset(load_recipe(TINY), repo_id="someone/tiny", progress=False)
     expected = Path(os.environ["HF_LEROBOT_HOME"]) / "someone" / "tiny"
     assert dataset.root == expected
-    assert load_metadata(expected)["repo_id"] == "someone/tiny"
+    assert load_metadata(expected).repo_id == "someone/tiny"
 
 
 def test_building_again_needs_overwrite(tmp_path, capsys):
@@ -102,10 +102,10 @@ def test_failed_demonstrations_are_replaced_by_the_next_seed(tmp_path, monkeypat
     root = tmp_path / "tiny"
     build_dataset(load_recipe(TINY), root=root, progress=False)
     meta = load_metadata(root)
-    assert meta["provenance"]["dropped"] == {"train": [0, 0, 0, 0], "heldout": [1, 0, 0, 0]}
-    heldout = [meta["episodes"][i] for i in meta["cogail_split"]["heldout"]]
-    assert failing_seed not in {r["source_id"] for r in heldout}
-    assert heldout[0]["strategy"] == 0 and all(r["success"] for r in heldout)
+    assert meta.provenance["dropped"] == {"train": [0, 0, 0, 0], "heldout": [1, 0, 0, 0]}
+    heldout = [meta.records[i] for i in meta.split["heldout"]]
+    assert failing_seed not in {r.source_id for r in heldout}
+    assert heldout[0].strategy == 0 and all(r.success for r in heldout)
     assert "heldout 1" in summarize(root)
 
 
@@ -187,7 +187,7 @@ def test_convert_original_builds_the_dataset(tmp_path, capsys, record_original):
     assert main([*argv, "--repo-id", "me/original", "--quiet"]) == 0
     assert "me/original" in capsys.readouterr().out
     assert load_split(root) == {"train": [0, 1, 2], "heldout": [3]}
-    assert [r["source_id"] for r in load_metadata(root)["episodes"]] == [0, 1, 2, 60]
+    assert [r.source_id for r in load_metadata(root).episodes] == [0, 1, 2, 60]
 
 
 def test_convert_original_with_the_default_recipe_lists_missing_files(tmp_path, capsys, record_original):

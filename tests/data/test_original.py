@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import yaml
 
+from cogail_lerobot.data.metadata import load_metadata, load_split
 from cogail_lerobot.data.original import (
     OriginalFormatError,
     demo_role,
@@ -11,7 +12,7 @@ from cogail_lerobot.data.original import (
     read_demo,
 )
 from cogail_lerobot.data.recipes import build_dataset, load_recipe
-from cogail_lerobot.data.writer import load_metadata, load_split, open_dataset
+from cogail_lerobot.data.writer import open_dataset
 from cogail_lerobot.experts.fetch_quest import demonstrate
 
 
@@ -145,10 +146,10 @@ def test_original_recipe_builds_a_labelled_split_dataset(tmp_path, record_origin
     dataset = build_dataset(load_recipe(recipe_path), root=root, progress=False)
     assert dataset.num_episodes == 3
     assert load_split(root) == {"train": [0, 1], "heldout": [2]}
-    records = load_metadata(root)["episodes"]
-    assert [(r["source_id"], r["strategy"], r["role"]) for r in records] == [
+    records = load_metadata(root).episodes
+    assert [(r.source_id, r.strategy, r.role) for r in records] == [
         (3, 0, 0),
         (150, 5, 1),
         (120, 5, 1),
     ]
-    assert open_dataset(root).num_frames == sum(r["length"] for r in records)
+    assert open_dataset(root).num_frames == sum(r.length for r in records)

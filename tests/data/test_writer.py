@@ -66,10 +66,10 @@ def test_round_trip_keeps_values_labels_flags_tasks_and_split(tmp_path, make_epi
 
     assert load_split(root) == split
     meta = load_metadata(root)
-    assert [(e["strategy"], e["role"], e["source_id"]) for e in meta["episodes"]] == [
+    assert [(e.strategy, e.role, e.source_id) for e in meta.episodes] == [
         (ep.strategy, ep.role, ep.source_id) for ep in episodes
     ]
-    assert meta["provenance"] == {"recipe": "unit"}
+    assert meta.provenance == {"recipe": "unit"}
 
 
 def test_split_survives_lerobot_reloading_and_info_json_stays_standard(tmp_path, make_episodes):

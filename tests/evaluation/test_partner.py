@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 import torch
 
-from cogail_lerobot.data.writer import load_metadata, open_dataset
+from cogail_lerobot.data.metadata import load_metadata
+from cogail_lerobot.data.writer import open_dataset
 from cogail_lerobot.evaluation import protocols
 from cogail_lerobot.evaluation.codes import load_demo_frames
 from cogail_lerobot.evaluation.interactive import FAILURE_CAUSES, play
@@ -18,10 +19,9 @@ from cogail_lerobot.gail.expert import load_expert_data
 
 def _heldout_by_strategy(root) -> dict[int, list[int]]:
     meta = load_metadata(root)
-    records = {r["episode_index"]: r for r in meta["episodes"]}
     by_strategy: dict[int, list[int]] = {}
-    for e in meta["cogail_split"]["heldout"]:
-        by_strategy.setdefault(records[e]["strategy"], []).append(e)
+    for e in meta.split["heldout"]:
+        by_strategy.setdefault(meta.records[e].strategy, []).append(e)
     return by_strategy
 
 
@@ -29,7 +29,7 @@ def test_bc_human_holds_exactly_the_heldout_frames_of_its_strategy(scripted_root
     dataset = open_dataset(scripted_root)
     by_strategy = _heldout_by_strategy(scripted_root)
     memories = fit_bc_humans(dataset, by_strategy, history=10)
-    train = set(load_metadata(scripted_root)["cogail_split"]["train"])
+    train = set(load_metadata(scripted_root).split["train"])
     for strategy, episodes in by_strategy.items():
         assert not train & set(memories[strategy].episodes)
         expected = load_expert_data(dataset, episodes, 10, with_labels=False)
@@ -64,7 +64,7 @@ def test_partner_seeds_must_avoid_the_datasets_seed_block(scripted_root):
     check_unused_seeds(meta, partner_seeds(0, 40))
     with pytest.raises(ValueError, match="--partner_seed_base"):
         check_unused_seeds(meta, partner_seeds(0, 40, base=5))
-    used = meta["episodes"][0]["source_id"]
+    used = meta.episodes[0].source_id
     with pytest.raises(ValueError, match=str(used)):
         check_unused_seeds(meta, np.array([used]))
 

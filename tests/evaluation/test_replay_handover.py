@@ -12,7 +12,8 @@ import torch
 from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.utils.constants import ACTION, OBS_STATE, PRETRAINED_MODEL_DIR
 
-from cogail_lerobot.data.writer import load_metadata, load_split, open_dataset
+from cogail_lerobot.data.metadata import load_metadata, load_split
+from cogail_lerobot.data.writer import open_dataset
 from cogail_lerobot.envs.handover.state import ACTION_DIM, ARM_ACTION_DIM, HISTORY, STATE_DIM
 from cogail_lerobot.evaluation import commands
 from cogail_lerobot.evaluation.replay import ReplayDemos, load_replay_demos, replay_evaluate
@@ -36,9 +37,9 @@ def heldout(handover_tiny_root):
 
 def test_demos_carry_the_scene_seed_and_role_each_was_recorded_with(heldout, handover_tiny_root):
     episodes, demos = heldout
-    records = load_metadata(handover_tiny_root)["episodes"]
+    records = load_metadata(handover_tiny_root).records
     assert demos.env is HANDOVER and sorted(demos.roles.tolist()) == [0, 1]
-    assert demos.seeds.tolist() == [records[e]["source_id"] for e in episodes]
+    assert demos.seeds.tolist() == [records[e].source_id for e in episodes]
     assert all(a.shape[1] == ACTION_DIM for a in demos.actions)
 
 

@@ -9,8 +9,8 @@ from lerobot.utils.constants import OBS_STATE
 from cogail_lerobot.data import recipes
 from cogail_lerobot.data.commands import main
 from cogail_lerobot.data.episode import Episode
+from cogail_lerobot.data.metadata import load_metadata
 from cogail_lerobot.data.recipes import build_dataset, load_recipe, summarize
-from cogail_lerobot.data.writer import load_metadata
 from cogail_lerobot.envs.handover.state import ACTION_DIM, STATE_DIM, STATE_NAMES
 from cogail_lerobot.experts import handover
 from cogail_lerobot.experts.handover import NUM_STRATEGIES, STRATEGIES, demonstrate
@@ -119,13 +119,13 @@ def test_recipe_plays_every_count_in_every_role_and_replaces_failures(tmp_path, 
     root = tmp_path / "tiny"
     dataset = build_dataset(load_recipe("handover_tiny"), root=root, progress=False)
     meta = load_metadata(root)
-    records = meta["episodes"]
-    assert [(r["role"], r["strategy"]) for r in records] == [(0, 0), (1, 0), (0, 3), (1, 3)]
-    assert meta["cogail_split"] == {"train": [0, 1], "heldout": [2, 3]}
+    records = meta.episodes
+    assert [(r.role, r.strategy) for r in records] == [(0, 0), (1, 0), (0, 3), (1, 3)]
+    assert meta.split == {"train": (0, 1), "heldout": (2, 3)}
     assert calls == [4, 1]
-    assert meta["provenance"]["dropped"] == {"train": [[0] * 4, [0] * 4], "heldout": [[0] * 4, [0, 0, 0, 1]]}
-    assert meta["provenance"]["failures"] == {"dropped": 1}
-    assert failing_seed not in {r["source_id"] for r in records}
+    assert meta.provenance["dropped"] == {"train": [[0] * 4, [0] * 4], "heldout": [[0] * 4, [0, 0, 0, 1]]}
+    assert meta.provenance["failures"] == {"dropped": 1}
+    assert failing_seed not in {r.source_id for r in records}
     assert dataset.meta.features[OBS_STATE]["names"] == STATE_NAMES
     assert dataset.meta.robot_type == "cogail_handover_panda" and dataset.meta.fps == 20
     summary = summarize(root)
@@ -156,7 +156,7 @@ def test_cogail_dataset_build_handover_tiny(tmp_path, capsys):
     assert dataset.num_episodes == 4
     frame = dataset[0]
     assert frame[OBS_STATE].shape == (STATE_DIM,) and frame["role_label"].item() == 0
-    assert all(r["success"] for r in load_metadata(root)["episodes"])
+    assert all(r.success for r in load_metadata(root).episodes)
 
 
 # --- The scripted human arm alone, reacting to whatever drives the robot's -----------------------------

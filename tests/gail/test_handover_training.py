@@ -16,7 +16,8 @@ from lerobot.policies.factory import get_policy_class, make_policy, make_pre_pos
 from lerobot.scripts.lerobot_eval import eval_policy_all
 from safetensors.torch import load_file
 
-from cogail_lerobot.data.writer import load_metadata, load_split, open_dataset
+from cogail_lerobot.data.metadata import load_metadata, load_split
+from cogail_lerobot.data.writer import open_dataset
 from cogail_lerobot.envs.configs import HandoverEnvConfig
 from cogail_lerobot.envs.handover.state import ACTION_DIM, HISTORY, STATE_DIM
 from cogail_lerobot.gail import commands
@@ -87,7 +88,7 @@ def test_a_resumed_handover_run_continues_its_updates_with_fresh_episodes(tiny_r
 
 def test_a_fixed_role_trains_and_replays_only_that_roles_episodes(handover_tiny_root, make_tiny_dataset):
     dataset = open_dataset(handover_tiny_root)
-    roles = {r["episode_index"]: r["role"] for r in load_metadata(handover_tiny_root)["episodes"]}
+    roles = {r.episode_index: r.role for r in load_metadata(handover_tiny_root).episodes}
     split = trainer_module._dataset_split(dataset, role=1)
     assert split["train"] and split["heldout"]
     assert {roles[e] for episodes in split.values() for e in episodes} == {1}

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cogail_lerobot.data.writer import load_metadata, load_split, open_dataset
+from cogail_lerobot.data.metadata import load_metadata, load_split
+from cogail_lerobot.data.writer import open_dataset
 from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim
 from cogail_lerobot.evaluation.interactive import play
 from cogail_lerobot.evaluation.partners import ScriptedPartner
@@ -92,8 +93,8 @@ def test_evaluate_with_the_scripted_human_reads_each_strategys_role_from_the_spl
     run, root = tiny_recipe
     report = evaluate_role_switch(run / "pretrained_model", root, partner="scripted", episodes_per_strategy=2)
     assert report["partner"] == "scripted"
-    records = {r["episode_index"]: r for r in load_metadata(root)["episodes"]}
-    role_of = {records[e]["strategy"]: records[e]["role"] for e in load_split(root)["heldout"]}
+    records = load_metadata(root).records
+    role_of = {records[e].strategy: records[e].role for e in load_split(root)["heldout"]}
     assert [(e["strategy"], e["role"]) for e in report["episodes"]] == [
         (s, role_of[s]) for s in sorted(role_of) for _ in range(2)
     ]

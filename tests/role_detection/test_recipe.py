@@ -10,8 +10,9 @@ from lerobot.configs import PreTrainedConfig
 from lerobot.policies.factory import make_policy
 from lerobot.utils.constants import ACTION, OBS_STATE
 
+from cogail_lerobot.data.metadata import load_metadata, load_split
 from cogail_lerobot.data.recipes import default_root
-from cogail_lerobot.data.writer import load_metadata, load_split, open_dataset
+from cogail_lerobot.data.writer import open_dataset
 from cogail_lerobot.envs.configs import FetchQuestEnvConfig
 from cogail_lerobot.policies.cogail_role_switch.modeling_cogail_role_switch import CogailRoleSwitchPolicy
 from cogail_lerobot.role_detection import commands
@@ -65,10 +66,10 @@ def test_role_subsets_hold_each_roles_episodes_with_their_splits_and_frames(tiny
     for role in (0, 1):
         subset = run / "datasets" / f"role_{role}"
         meta = load_metadata(subset)
-        assert meta["repo_id"] == f"{source.repo_id}_role{role}"
-        origin = meta["provenance"]["source_episodes"]
-        assert [source_meta["episodes"][e]["role"] for e in origin] == [role] * len(origin)
-        assert {r["role"] for r in meta["episodes"]} == {role}
+        assert meta.repo_id == f"{source.repo_id}_role{role}"
+        origin = meta.provenance["source_episodes"]
+        assert [source_meta.records[e].role for e in origin] == [role] * len(origin)
+        assert {r.role for r in meta.episodes} == {role}
         for name, episodes in load_split(subset).items():
             assert [origin[e] for e in episodes] == [e for e in source_split[name] if e in origin]
         copy = open_dataset(subset).hf_dataset.with_format("numpy", columns=[ACTION, "episode_index"])[:]

@@ -10,8 +10,9 @@ import torch
 from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.utils.constants import ACTION, OBS_STATE, PRETRAINED_MODEL_DIR
 
+from cogail_lerobot.data.metadata import load_metadata
 from cogail_lerobot.data.recipes import build_dataset, default_root, load_recipe
-from cogail_lerobot.data.writer import load_metadata, open_dataset
+from cogail_lerobot.data.writer import open_dataset
 from cogail_lerobot.envs.handover.env import HandoverEnv
 from cogail_lerobot.envs.handover.state import ACTION_DIM, ACTION_NAMES, STATE_DIM
 from cogail_lerobot.envs.handover.task import HUMAN_ARM
@@ -114,11 +115,11 @@ def test_replay_starts_each_demo_from_its_own_scene_and_replays_its_human_half(
     assert commands.main([*argv, "--save", str(out)]) == 0
     rec = read_rrd(out)
     data = open_dataset(handover_tiny).hf_dataset.with_format("numpy")[:]
-    records = load_metadata(handover_tiny)["episodes"]
+    records = load_metadata(handover_tiny).records
     for e, demo_index in enumerate((2, 3)):
         p, rows = f"rollout_{e}", data["episode_index"] == demo_index
         demo_states, demo_actions = data[OBS_STATE][rows], data[ACTION][rows]
-        role, strategy = records[demo_index]["role"], records[demo_index]["strategy"]
+        role, strategy = records[demo_index].role, records[demo_index].strategy
         # The first scene is the demo's: same hands and hammer as its first recorded state.
         first = world_poses(demo_states[:1])
         expected = {"hands/human": first["hand"][0, 0], "hands/robot": first["hand"][0, 1]}
@@ -139,7 +140,7 @@ def test_replay_starts_each_demo_from_its_own_scene_and_replays_its_human_half(
         assert f"{p}/scene/handover_point" in rec.entities
         info = rec.static(f"{p}/info", "TextDocument:text")[0]
         assert f"| replayed demo | {demo_index} |" in info and f"role {role})" in info
-    assert {records[2]["role"], records[3]["role"]} == {0, 1}
+    assert {records[2].role, records[3].role} == {0, 1}
 
 
 def test_scripted_partner_plays_the_scripted_human_arm_in_the_scene_of_its_seed(tmp_path, read_rrd):

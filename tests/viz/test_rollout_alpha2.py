@@ -8,7 +8,7 @@ import torch
 from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.utils.constants import ACTION, OBS_STATE
 
-from cogail_lerobot.data.writer import load_metadata
+from cogail_lerobot.data.metadata import load_metadata
 from cogail_lerobot.policies import CogailRoleDetectorConfig
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
 from cogail_lerobot.policies.cogail_role_detector.modeling_cogail_role_detector import (
@@ -48,7 +48,7 @@ def test_a_role_switch_replay_records_the_detectors_probabilities_and_both_roles
     argv = ["rollout", "--policy.path", str(role_switch_checkpoint), "--partner", "replay"]
     assert commands.main([*argv, "--dataset.root", str(root), "--episodes", "2", "--save", str(out)]) == 0
     rec = read_rrd(out)
-    labels = {e["episode_index"]: e["role"] for e in load_metadata(root)["episodes"]}
+    labels = {e.episode_index: e.role for e in load_metadata(root).episodes}
 
     for e, demo in enumerate((2, 3)):
         group = f"rollout_{e}/role_detector"
