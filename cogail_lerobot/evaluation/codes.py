@@ -17,6 +17,7 @@ import torch
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.utils.constants import ACTION, OBS_STATE
 
+from cogail_lerobot.data.history import history_windows
 from cogail_lerobot.data.schema import STRATEGY_LABEL
 from cogail_lerobot.policies.cogail.modeling_cogail import OBS_STATE_IS_PAD, CogailPolicy
 
@@ -43,16 +44,6 @@ class DemoFrames:
 
     def __len__(self) -> int:
         return len(self.states)
-
-
-def history_windows(states: np.ndarray, history: int) -> tuple[np.ndarray, np.ndarray]:
-    """(T, K, S) state windows ending at each frame, oldest first, and the (T, K) mask of padded frames."""
-    length, dim = states.shape
-    padded = np.concatenate([np.zeros((history - 1, dim), dtype=states.dtype), states])
-    windows = np.lib.stride_tricks.sliding_window_view(padded, history, axis=0).transpose(0, 2, 1)
-    # Frame j of the window ending at t is frame t - K + 1 + j, before the episode start when negative.
-    pad = np.arange(length)[:, None] + np.arange(history)[None] < history - 1
-    return np.ascontiguousarray(windows), pad
 
 
 @torch.no_grad()

@@ -2,8 +2,8 @@
 
 The whole split fits in memory (the default dataset is ~25k frames), so it is read once, column-wise,
 and every minibatch afterwards is an index into tensors. Histories are built the way LeRobot's delta
-indices plus the policy's ``history_from_batch`` build them: the K frames up to and including the
-current one, frames before the episode start zeroed, oldest first.
+indices plus the policy's ``history_from_batch`` build them (``data.history``): the K frames up to
+and including the current one, frames before the episode start zeroed, oldest first.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.utils.constants import ACTION, OBS_STATE
 from torch import Tensor
 
+from cogail_lerobot.data.history import history_windows
 from cogail_lerobot.data.schema import STRATEGY_LABEL
 from cogail_lerobot.gail.simulators import TRAINING_ENVS, TrainingEnv
 
@@ -82,12 +83,7 @@ def load_expert_data(
     rows = np.flatnonzero(np.isin(columns["episode_index"], episodes))
     if rows.size == 0:
         raise ValueError(f"Dataset {dataset.repo_id!r} has no frames in episodes {episodes[:10]}.")
-    states = columns[OBS_STATE].astype(np.float32)
-    # Frame j of the window ends `history-1-j` frames back; it exists only that far into the episode.
-    back = np.arange(history - 1, -1, -1)
-    window = np.clip(rows[:, None] - back, 0, None)
-    inside = back[None, :] <= columns["frame_index"][rows][:, None]
-    obs = states[window] * inside[..., None]
+    obs, _ = history_windows(columns[OBS_STATE].astype(np.float32), history, columns["frame_index"], rows)
     labels = None
     if with_labels:
         labels = torch.from_numpy(columns[STRATEGY_LABEL][rows].reshape(-1).astype(np.int64))

@@ -16,7 +16,7 @@ import numpy as np
 import rerun as rr
 from torch import nn
 
-from cogail_lerobot.evaluation.codes import history_windows, psi_codes  # noqa: F401  (re-exported)
+from cogail_lerobot.evaluation.codes import psi_codes
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
 from cogail_lerobot.viz.blueprint import latent_blueprint
 from cogail_lerobot.viz.dataset import EpisodeFrames
