@@ -14,21 +14,21 @@ import numpy as np
 from lerobot.utils.constants import ACTION, OBS_STATE
 
 from cogail_lerobot.data.episode import Episode
-from cogail_lerobot.data.schema import ROLE_LABEL, SPLIT_INFO_KEY, STRATEGY_LABEL, SUCCESS
-from cogail_lerobot.data.writer import load_metadata, open_dataset, write_dataset
+from cogail_lerobot.data.metadata import DatasetMetadata, load_metadata
+from cogail_lerobot.data.schema import ROLE_LABEL, STRATEGY_LABEL, SUCCESS
+from cogail_lerobot.data.writer import open_dataset, write_dataset
 
 
-def read_episodes(root: str | Path) -> tuple[list[Episode], dict]:
+def read_episodes(root: str | Path) -> tuple[list[Episode], DatasetMetadata]:
     """Every episode of the cogail dataset at ``root`` as an ``Episode``, with the dataset's metadata."""
     dataset, metadata = open_dataset(root), load_metadata(root)
     keys = [OBS_STATE, ACTION, STRATEGY_LABEL, ROLE_LABEL, SUCCESS, "episode_index"]
     columns = dataset.hf_dataset.with_format("numpy", columns=keys)[:]
     tasks = dataset.meta.episodes["tasks"]
-    records = {int(r["episode_index"]): r for r in metadata["episodes"]}
     episodes = []
     for index in range(dataset.meta.total_episodes):
         rows = np.flatnonzero(columns["episode_index"] == index)
-        record = records.get(index, {})
+        record = metadata.records.get(index)
         episodes.append(
             Episode(
                 states=columns[OBS_STATE][rows].astype(np.float32),
@@ -37,7 +37,7 @@ def read_episodes(root: str | Path) -> tuple[list[Episode], dict]:
                 strategy=int(columns[STRATEGY_LABEL][rows[0]].reshape(-1)[0]),
                 role=int(columns[ROLE_LABEL][rows[0]].reshape(-1)[0]),
                 task=str(tasks[index][0]),
-                source_id=int(record.get("source_id", -1)),
+                source_id=-1 if record is None else record.source_id,
             )
         )
     return episodes, metadata
@@ -71,9 +71,9 @@ def append_episodes(
     if (root / "meta" / "info.json").is_file():
         check_same_schema(root, fps, state_names, action_names, robot_type)
         old, metadata = read_episodes(root)
-        split = {name: list(indices) for name, indices in metadata[SPLIT_INFO_KEY].items()}
-        repo_id = metadata["repo_id"]
-        previous = dict(metadata.get("provenance", {}))
+        split = {name: list(indices) for name, indices in metadata.split.items()}
+        repo_id = metadata.repo_id
+        previous = dict(metadata.provenance)
         history = {**previous, "sessions": [*previous.get("sessions", []), dict(provenance)]}
     new_indices = list(range(len(old), len(old) + len(episodes)))
     for index, name in zip(new_indices, splits, strict=True):
