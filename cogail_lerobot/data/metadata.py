@@ -18,7 +18,6 @@ import dataclasses
 import functools
 import json
 import types
-import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -106,25 +105,6 @@ class DatasetMetadata:
     def split_of(self) -> Mapping[int, str]:
         """The split name of each episode index the split lists."""
         return types.MappingProxyType({i: name for name, indices in self.split.items() for i in indices})
-
-    def __getitem__(self, key: str) -> Any:
-        """The raw JSON value of ``key``, as ``load_metadata`` returned it before it returned this object.
-
-        Transitional, for code not yet moved to the typed fields (``cogail_lerobot/humans/``); it warns
-        and goes away once that code reads the fields.
-        """
-        field = {
-            "repo_id": "repo_id",
-            SPLIT_INFO_KEY: "split",
-            "episodes": "episodes",
-            "provenance": "provenance",
-        }
-        warnings.warn(
-            f"DatasetMetadata[{key!r}] is transitional; read the typed field `.{field.get(key, key)}`.",
-            DeprecationWarning,
-            stacklevel=2,
-        )
-        return self.to_json()[key]
 
     def to_json(self) -> dict[str, Any]:
         """The JSON object written to ``meta/cogail.json``."""

@@ -58,9 +58,9 @@ def save_dataset(
     existing: list[int] = []
     first_id = 0
     if (root / "meta" / "info.json").is_file():
-        records = load_metadata(root)["episodes"]
-        existing = [int(r["strategy"]) for r in records]
-        first_id = 1 + max((int(r["source_id"]) for r in records), default=-1)
+        records = load_metadata(root).episodes
+        existing = [r.strategy for r in records]
+        first_id = 1 + max((r.source_id for r in records), default=-1)
     splits = split_names(existing, [e.strategy for e in episodes], heldout_every)
     return append_episodes(
         root,

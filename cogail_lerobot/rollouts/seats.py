@@ -72,28 +72,17 @@ class PolicySeat:
         if self.switch:
             if self.told_roles is not None:
                 self.policy.tell_roles(torch.as_tensor(self.told_roles, device=self.device))
-            return
-        self._self_play: bool | None = None
-
-    def _set_mode(self, self_play: bool) -> None:
-        """A co-policy plays "prior" (both halves) in self-play and "infer" (the robot half) with a human."""
-        if self._self_play == self_play:
-            return
-        self._self_play = self_play
-        self.policy.config.z_mode = "prior" if self_play else "infer"
-        if self_play and self.codes is not None:
+        elif self.codes is not None:
             self.policy.fix_codes(torch.as_tensor(self.codes, dtype=torch.float32, device=self.device))
 
     @torch.no_grad()
     def act(self, sim: Simulator, history: np.ndarray, human: np.ndarray | None) -> np.ndarray:
-        state_dim = self.policy.config.state_dim if not self.switch else self.policy.detector.config.state_dim
+        state_dim = self.policy.detector.config.state_dim if self.switch else self.policy.config.state_dim
         batch = {OBS_STATE: torch.from_numpy(history[:, -state_dim:]).to(self.device)}
         if human is not None:
             batch[OBS_HUMAN_ACTION] = torch.from_numpy(human).to(self.device)
-        if not self.switch:
-            self._set_mode(human is None)
-        action = self.policy.select_action(batch)
-        if self.switch:
+        if self.switch:  # it sets its role policies' modes itself, from the batch
+            action = self.policy.select_action(batch)
             acting = self.policy.last_roles
             codes = torch.stack([p.last_codes for p in self.policy.role_policies])
             rows = torch.arange(len(acting), device=codes.device)
@@ -103,8 +92,19 @@ class PolicySeat:
                 "acting_role": acting.cpu().numpy(),
             }
         else:
+            action = self._co_policy_action(batch, self_play=human is None)
             self.last = {"z": self.policy.last_codes.cpu().numpy()}
         return action.cpu().numpy()
+
+    def _co_policy_action(self, batch: dict[str, torch.Tensor], self_play: bool) -> torch.Tensor:
+        """A co-policy plays "prior" (both halves) in self-play and "infer" (the robot half) with a human;
+        its configured mode is restored at once, so the seat leaves the policy as it found it."""
+        config = self.policy.config
+        configured, config.z_mode = config.z_mode, "prior" if self_play else "infer"
+        try:
+            return self.policy.select_action(batch)
+        finally:
+            config.z_mode = configured
 
     def observe(self, result: StepResult) -> None:
         pass

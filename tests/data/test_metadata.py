@@ -136,11 +136,3 @@ def test_a_missing_file_says_how_to_build_a_dataset(tmp_path):
 def test_parsing_accepts_what_it_writes():
     meta = DatasetMetadata.from_json(GOOD)
     assert DatasetMetadata.from_json(meta.to_json()) == meta and meta.to_json() == GOOD
-
-
-def test_raw_key_access_still_works_with_a_warning_while_callers_move(tmp_path):
-    meta = load_metadata(_root_with(tmp_path, GOOD))
-    with pytest.warns(DeprecationWarning, match=r"`\.episodes`"):
-        assert meta["episodes"] == GOOD["episodes"]
-    with pytest.warns(DeprecationWarning, match=r"`\.split`"):
-        assert meta["cogail_split"] == GOOD["cogail_split"]

@@ -56,13 +56,13 @@ def test_recorded_episodes_become_a_labelled_dataset_with_a_split(tmp_path, driv
     dataset = LeRobotDataset("cogail/fetch_quest_recorded", root=root)
     assert dataset.meta.total_episodes == 6 and dataset.fps == 10
     assert {STRATEGY_LABEL, ROLE_LABEL, "next.done", "next.success"} <= set(dataset.features)
-    records = load_metadata(root)["episodes"]
-    assert [r["strategy"] for r in records] == [0, 1, 2, 3, 0, 0]
-    assert [r["role"] for r in records] == [0, 1, 0, 1, 0, 0]
-    assert all(r["success"] for r in records)
+    records = load_metadata(root).episodes
+    assert [r.strategy for r in records] == [0, 1, 2, 3, 0, 0]
+    assert [r.role for r in records] == [0, 1, 0, 1, 0, 0]
+    assert all(r.success for r in records)
     # Per strategy, every second episode is held out: strategy 0's second and fourth.
     assert load_split(root) == {"train": [0, 1, 2, 3, 5], "heldout": [4]}
-    assert load_metadata(root)["provenance"]["sessions"][0]["source"] == "recorded"
+    assert load_metadata(root).provenance["sessions"][0]["source"] == "recorded"
 
 
 def test_a_second_session_appends_and_a_failed_save_leaves_the_dataset_as_it_was(
@@ -75,9 +75,9 @@ def test_a_second_session_appends_and_a_failed_save_leaves_the_dataset_as_it_was
     drive(lambda live: BotDriver(live, [2, 3], ["return", "return"]))
     assert record(root) == 0
     after = load_metadata(root)
-    assert [r["strategy"] for r in after["episodes"]] == [1, 2, 3]
-    assert [r["source_id"] for r in after["episodes"]] == [0, 1, 2]
-    assert len(after["provenance"]["sessions"]) == 2
+    assert [r.strategy for r in after.episodes] == [1, 2, 3]
+    assert [r.source_id for r in after.episodes] == [0, 1, 2]
+    assert len(after.provenance["sessions"]) == 2
     np.testing.assert_array_equal(
         open_dataset(root).hf_dataset.with_format("numpy")[: len(before["index"])]["observation.state"],
         before["observation.state"],
@@ -93,7 +93,7 @@ def test_a_second_session_appends_and_a_failed_save_leaves_the_dataset_as_it_was
     drive(lambda live: BotDriver(live, [0], ["return"]))
     with pytest.raises(KeyboardInterrupt):
         record(root)
-    assert [r["strategy"] for r in load_metadata(root)["episodes"]] == [1, 2, 3]
+    assert [r.strategy for r in load_metadata(root).episodes] == [1, 2, 3]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["recorded"]
 
 
@@ -113,7 +113,7 @@ def test_ctrl_c_in_a_session_saves_the_episodes_kept_so_far(tmp_path, drive, cap
     drive(make)
     assert record(root) == 130
     assert "interrupted" in capsys.readouterr().err
-    assert [r["strategy"] for r in load_metadata(root)["episodes"]] == [3]
+    assert [r.strategy for r in load_metadata(root).episodes] == [3]
 
 
 def test_nothing_kept_leaves_no_dataset_and_bad_set_ups_exit_2(tmp_path, drive, capsys):
@@ -139,7 +139,7 @@ def test_a_destination_that_cannot_take_the_episodes_is_refused_before_anyone_pl
     drive(lambda live: ticks)
     assert record(root) == 2
     assert "state names, action names differ" in capsys.readouterr().err and ticks.calls == 0
-    assert load_metadata(root)["repo_id"] == "x/other"
+    assert load_metadata(root).repo_id == "x/other"
     (tmp_path / "notes").mkdir()
     (tmp_path / "notes" / "todo.txt").write_text("keep me")
     assert record(tmp_path / "notes") == 2
@@ -192,8 +192,8 @@ def test_the_shipped_robot_wins_beside_a_keyboard_player_in_every_strategy(tmp_p
     drive(lambda live: BotDriver(live, [0, 1, 2, 3], ["return"] * 4, players=1))
     assert commands.play(["--policy.path", str(SHIPPED), "--fps", "0", "--save", str(tmp_path / "s")]) == 0
     assert "4 episodes kept, 4 won" in capsys.readouterr().out
-    records = load_metadata(tmp_path / "s")["episodes"]
-    assert [(r["strategy"], r["role"], r["success"]) for r in records] == [(s, s % 2, True) for s in range(4)]
+    records = load_metadata(tmp_path / "s").episodes
+    assert [(r.strategy, r.role, r.success) for r in records] == [(s, s % 2, True) for s in range(4)]
 
 
 def test_play_keeps_the_sessions_as_a_dataset_and_a_rerun_recording(tmp_path, drive, capsys):
@@ -215,9 +215,9 @@ def test_play_keeps_the_sessions_as_a_dataset_and_a_rerun_recording(tmp_path, dr
     assert commands.play(argv) == 0
     out = capsys.readouterr().out
     assert "2 episodes kept" in out and f"saved 2 episodes to {save}" in out
-    records = load_metadata(save)["episodes"]
-    assert [r["strategy"] for r in records] == [2, 1] and all(r["length"] <= 60 for r in records)
-    assert load_metadata(save)["provenance"]["sessions"][0]["policy"] == str(SHIPPED)
+    records = load_metadata(save).episodes
+    assert [r.strategy for r in records] == [2, 1] and all(r.length <= 60 for r in records)
+    assert load_metadata(save).provenance["sessions"][0]["policy"] == str(SHIPPED)
     assert rrd.is_file() and rrd.read_bytes()[:4] == b"RRF2"
 
 

@@ -70,10 +70,10 @@ def test_two_people_at_the_real_window_record_a_dataset_that_trains(tmp_path, di
     assert done.returncode == 0, done.stderr[-3000:]
     assert "saved 8 episodes" in done.stdout
 
-    records = load_metadata(root)["episodes"]
-    assert [r["strategy"] for r in records] == [0, 1, 2, 3, 0, 1, 2, 3]
-    assert [r["role"] for r in records] == [0, 1, 0, 1, 0, 1, 0, 1]
-    assert all(r["success"] for r in records)
+    records = load_metadata(root).episodes
+    assert [r.strategy for r in records] == [0, 1, 2, 3, 0, 1, 2, 3]
+    assert [r.role for r in records] == [0, 1, 0, 1, 0, 1, 0, 1]
+    assert all(r.success for r in records)
     assert load_split(root) == {"train": [0, 1, 2, 3], "heldout": [4, 5, 6, 7]}
 
     # The X server's picture of the window shows the level, both agents and the panel.

@@ -81,16 +81,17 @@ def test_self_play_gives_the_robot_seat_both_halves_and_the_step_cap_ends_it():
 
 def test_a_policy_seat_plays_the_policy_select_action_and_keeps_its_code():
     policy = load_policy(SHIPPED_CHECKPOINT)
+    configured = policy.config.z_mode
     codes = np.array([[0.5, -0.5], [-0.5, 0.5]], np.float32)
     seat = PolicySeat(policy, codes=codes)
     sim = FetchQuestSim(2, max_steps=5)
     steps = Steps()
     run_episodes(sim, sim.reset(), seat, None, history=10, recorders=[steps])
-    assert policy.config.z_mode == "prior"
+    assert policy.config.z_mode == configured  # the seat leaves the policy as it found it
     np.testing.assert_array_equal(seat.last["z"], codes)  # self-play plays the given codes
     seat = PolicySeat(policy)
     human = ReplayedHuman([np.full((5, 4), 0.3, np.float32)] * 2, 2)
     run_episodes(sim, sim.reset(), seat, human, history=10)
-    assert policy.config.z_mode == "infer" and seat.last["z"].shape == (2, 2)
+    assert policy.config.z_mode == configured and seat.last["z"].shape == (2, 2)
     with pytest.raises(AssertionError):
         np.testing.assert_array_equal(seat.last["z"], codes)  # with a human, ψ chose the code
