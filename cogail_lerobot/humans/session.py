@@ -152,6 +152,7 @@ class Session:
         self.kept: list[PlayedEpisode] = []
         self.screenshots: list[Path] = []
         self.sim = FetchQuestSim(1, max_steps=config.max_steps)
+        self._first_state = self.sim.reset()[0].copy()
         self._phase = "choose"
         self._strategy = config.strategy
         self._notice = ""
@@ -159,13 +160,13 @@ class Session:
 
     @property
     def phase(self) -> str:
-        """ "choose", "play" or "review"."""
+        """The phase: "choose", "play" or "review"."""
         return self._phase
 
     @property
     def state(self) -> np.ndarray:
         """The (10,) state on the board now."""
-        return self.sim.reset()[0] if self._phase == "choose" else self._states[-1]
+        return self._first_state if self._phase == "choose" else self._states[-1]
 
     def run(self) -> list[PlayedEpisode]:
         """Play until Esc, a closed window or ``config.episodes`` kept; returns the kept episodes."""
