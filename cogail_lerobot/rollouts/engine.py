@@ -84,7 +84,7 @@ def run_episodes(
     states.reset(first_states)
     robot.start(first_states)
     active = lengths > 0
-    success, played = np.zeros(n, bool), np.zeros(n, np.int64)
+    success, played, no_failure = np.zeros(n, bool), np.zeros(n, np.int64), np.zeros(n, bool)
     ended_by = np.full(n, "", dtype=object)
     for t in range(int(min(lengths.max(initial=0), sim.max_steps))):
         if before_step is not None:
@@ -102,13 +102,14 @@ def run_episodes(
             recorder.record(Step(t, obs, moves, joint, result, active.copy(), ended, robot))
         played += active
         success |= result.success & active
-        failure = getattr(result, "failure", np.zeros(n, bool))
-        ended_by[ended] = np.select(
-            [result.success[ended], result.truncated[ended], failure[ended]],
-            ["success", "step cap", "failure"],
-            "length",
-        )
-        active &= ~ended
+        if ended.any():
+            failure = getattr(result, "failure", no_failure)
+            ended_by[ended] = np.select(
+                [result.success[ended], result.truncated[ended], failure[ended]],
+                ["success", "step cap", "failure"],
+                "length",
+            )
+            active &= ~ended
         if not active.any():
             break
         states.push(result.states, new_episode=result.done)

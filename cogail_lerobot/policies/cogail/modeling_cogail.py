@@ -118,7 +118,8 @@ class CogailPolicy(NamedWeightFileErrors, PreTrainedPolicy):
         ``z_mode="prior"``: the full joint action (B, A) for a z drawn once per episode from U(-1, 1).
         ``z_mode="infer"``: the robot half (B, A - A_H), with z = ψ(history, ``observation.human_action``).
         """
-        self.eval()
+        if self.training:  # eval() walks every submodule; on every step it cost ~20% of an evaluation
+            self.eval()
         obs = self.history_from_batch(batch)
         if self.config.z_mode == "infer":
             self.last_codes = self._inferred_z(batch, obs)
