@@ -149,3 +149,22 @@ def test_push_to_hub_of_policy_and_processors_uploads_their_files(fake_hub):
     policy_folder, processor_folder = fake_hub["folders"]["someone/cogail"]
     assert sorted(p.name for p in policy_folder.iterdir()) == ["config.json", "model.safetensors"]
     assert "policy_preprocessor.json" in {p.name for p in processor_folder.iterdir()}
+
+
+def test_the_shipped_checkpoint_preprocessor_carries_the_label_columns():
+    # Fine-tuning it with lerobot-train needs alpha-1's strategy labels to reach the policy.
+    from lerobot.processor import PolicyProcessorPipeline
+
+    from cogail_lerobot.demo import SHIPPED_CHECKPOINT
+
+    pre = PolicyProcessorPipeline.from_pretrained(
+        SHIPPED_CHECKPOINT, config_filename="policy_preprocessor.json"
+    )
+    batch = {
+        "observation.state": torch.zeros(2, 10),
+        "action": torch.zeros(2, 4),
+        "strategy_label": torch.tensor([[1], [2]]),
+        "role_label": torch.tensor([[1], [0]]),
+    }
+    out = pre(batch)
+    assert out["strategy_label"].tolist() == [[1], [2]] and out["role_label"].tolist() == [[1], [0]]
