@@ -187,10 +187,15 @@ def test_the_played_robot_acts_as_its_policy_does_and_shows_its_code():
         assert robot.trace()["z"].shape == (2,) and robot.status().startswith("z = (")
 
 
-def test_the_shipped_robot_wins_beside_a_keyboard_player_in_every_strategy(tmp_path, drive, capsys):
+@pytest.mark.parametrize(
+    "checkpoint", [SHIPPED, SHIPPED.with_name("cogail_role_switch")], ids=["alpha1", "switch"]
+)
+def test_the_shipped_robots_win_beside_a_keyboard_player_in_every_strategy(
+    checkpoint, tmp_path, drive, capsys
+):
     # The human half of the key bot: a player at the keys, who waits at doors and buttons for the robot.
     drive(lambda live: BotDriver(live, [0, 1, 2, 3], ["return"] * 4, players=1))
-    assert commands.play(["--policy.path", str(SHIPPED), "--fps", "0", "--save", str(tmp_path / "s")]) == 0
+    assert commands.play(["--policy.path", str(checkpoint), "--fps", "0", "--save", str(tmp_path / "s")]) == 0
     assert "4 episodes kept, 4 won" in capsys.readouterr().out
     records = load_metadata(tmp_path / "s").episodes
     assert [(r.strategy, r.role, r.success) for r in records] == [(s, s % 2, True) for s in range(4)]
