@@ -36,10 +36,10 @@ from pathlib import Path
 import torch
 from lerobot.policies.factory import make_policy
 
-from cogail_lerobot.gail.commands import parse_config
 from cogail_lerobot.gail.discriminator import discriminator_loss
 from cogail_lerobot.gail.expert import ExpertData, load_expert_data
 from cogail_lerobot.gail.optim_step import OptimiserStep
+from cogail_lerobot.gail.parsing import parse_config
 from cogail_lerobot.gail.trainer import (
     build_discriminator_and_optimizers,
     ppo_minibatch_loss,

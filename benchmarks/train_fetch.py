@@ -22,8 +22,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-from cogail_lerobot.gail.commands import parse_config
 from cogail_lerobot.gail.curves import read_metrics
+from cogail_lerobot.gail.parsing import parse_config
 from cogail_lerobot.gail.trainer import train
 
 PAPER_UPDATES = 1000

@@ -10,10 +10,10 @@ Both can be mixed; explicit flags win over what presets and budgets set. ``resum
 """
 
 import sys
-from contextlib import contextmanager
 from pathlib import Path
 
 from cogail_lerobot.gail.config import GailTrainConfig
+from cogail_lerobot.gail.parsing import parse_config
 
 EXIT_BAD_INPUT = 2
 EXIT_DIVERGED = 1
@@ -48,23 +48,6 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exit_:  # a flag draccus could not parse; it has printed why
         return int(exit_.code or EXIT_BAD_INPUT)
     return run(cfg)
-
-
-def parse_config(args: list[str]) -> GailTrainConfig:
-    """A validated ``GailTrainConfig`` from long-form flags, parsed by LeRobot's own parser."""
-    from lerobot.configs import parser
-
-    import cogail_lerobot  # noqa: F401  (registers the policy and env types)
-
-    @parser.wrap()
-    def _parse(cfg: GailTrainConfig) -> GailTrainConfig:
-        cfg.validate()
-        return cfg
-
-    # LeRobot's parser reads the config class from the real (unstringified) annotation above, and it and
-    # validate() read the flags from sys.argv.
-    with _argv(["cogail train", *args]):
-        return _parse()
 
 
 def run(cfg: GailTrainConfig) -> int:
@@ -156,13 +139,3 @@ def _print_help(argv: list[str]) -> None:
     import cogail_lerobot  # noqa: F401
 
     parser.print_scoped_help(GailTrainConfig, flags)
-
-
-@contextmanager
-def _argv(args: list[str]):
-    saved = sys.argv
-    sys.argv = args
-    try:
-        yield
-    finally:
-        sys.argv = saved

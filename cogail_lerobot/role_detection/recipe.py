@@ -113,7 +113,7 @@ def train_role_switch(
             recipe name (built at LeRobot's default place if missing), e.g. ``fetch_quest_large``, whose
             320 train demos lift the detector from 93-98% to 97-100% of fetch_quest's held-out episodes.
     """
-    from cogail_lerobot.gail.commands import parse_config
+    from cogail_lerobot.gail.parsing import parse_config
     from cogail_lerobot.gail.presets import expand_short_form
     from cogail_lerobot.gail.trainer import prepare_dataset, train
 

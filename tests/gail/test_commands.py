@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 from cogail_lerobot.gail import commands
+from cogail_lerobot.gail.parsing import parse_config
 from cogail_lerobot.gail.presets import BUDGETS, available_policy_presets, expand_short_form
 
 
@@ -18,7 +19,7 @@ def test_short_form_expands_preset_env_and_budget_before_explicit_flags():
 
 
 def test_explicit_values_win_over_presets_budgets_and_recipes(tmp_path):
-    cfg = commands.parse_config(
+    cfg = parse_config(
         expand_short_form(
             [
                 "policy=cogail_alpha1",
@@ -39,9 +40,7 @@ def test_explicit_values_win_over_presets_budgets_and_recipes(tmp_path):
 
 
 def test_paper_defaults_match_the_original_run(tmp_path):
-    cfg = commands.parse_config(
-        expand_short_form(["policy=cogail", "env=fetch_quest", f"output_dir={tmp_path}/r"])
-    )
+    cfg = parse_config(expand_short_form(["policy=cogail", "env=fetch_quest", f"output_dir={tmp_path}/r"]))
     assert (cfg.steps_per_update, cfg.total_env_steps, cfg.steps) == (6000, 6_000_000, 1000)
     assert (cfg.disc_epochs, cfg.disc_warmup_epochs, cfg.disc_warmup_updates, cfg.grad_penalty) == (
         5,

@@ -17,6 +17,7 @@ from cogail_lerobot.envs.fetch_quest.simulator import StepResult
 from cogail_lerobot.gail import commands
 from cogail_lerobot.gail.discriminator import Discriminator, discriminator_loss
 from cogail_lerobot.gail.normalizer import ReturnScaler
+from cogail_lerobot.gail.parsing import parse_config
 from cogail_lerobot.gail.presets import BUDGETS, HANDOVER_BUDGETS, expand_short_form
 from cogail_lerobot.gail.rollout import EpisodeStreams, Rollout
 from cogail_lerobot.gail.simulators import FETCH_QUEST, HANDOVER, dataset_env, replay_batch_size
@@ -28,7 +29,7 @@ STATE_DIM, ACTION_DIM = 3, 2
 
 
 def _parse(tmp_path, *args: str):
-    return commands.parse_config(expand_short_form([*args, f"output_dir={tmp_path / 'run'}"]))
+    return parse_config(expand_short_form([*args, f"output_dir={tmp_path / 'run'}"]))
 
 
 def test_env_handover_sets_the_original_handover_run_over_any_policy_preset(tmp_path):

@@ -12,11 +12,11 @@ import torch
 from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.utils.constants import ACTION, OBS_STATE
 
-from cogail_lerobot.gail import commands
 from cogail_lerobot.gail.config import COMPILE_MIN_UPDATES
 from cogail_lerobot.gail.discriminator import discriminator_loss
 from cogail_lerobot.gail.expert import ExpertData
 from cogail_lerobot.gail.optim_step import OptimiserStep
+from cogail_lerobot.gail.parsing import parse_config
 from cogail_lerobot.gail.presets import expand_short_form
 from cogail_lerobot.gail.trainer import (
     LoopSteps,
@@ -33,7 +33,7 @@ STEPS = 3
 
 
 def parsed(tmp_path, *extra: str):
-    return commands.parse_config(
+    return parse_config(
         expand_short_form(["policy=cogail", "env=fetch_quest", f"output_dir={tmp_path}/r", *extra])
     )
 
@@ -62,9 +62,7 @@ def relative_error(value: torch.Tensor, reference: torch.Tensor) -> float:
 
 def setup(tmp_path, policy_type: str, *extra: str):
     """A trainer config, a small policy of ``policy_type`` and the trainer's discriminator and optimisers."""
-    cfg = commands.parse_config(
-        expand_short_form([f"policy={policy_type}", f"output_dir={tmp_path / 'run'}", *extra])
-    )
+    cfg = parse_config(expand_short_form([f"policy={policy_type}", f"output_dir={tmp_path / 'run'}", *extra]))
     config_class, policy_class = {
         "cogail_alpha1": (CogailAlpha1Config, CogailAlpha1Policy),
         "ma_gail": (MaGailConfig, MaGailPolicy),
