@@ -296,6 +296,7 @@ KINDS: dict[str, Callable[[Experiment, Sequence[Run], Path], Figure]] = {
     "detector_curves": detector_curves,
     "role_switch": role_switch,
 }
+"""A builder for each of ``recipes.FIGURE_KINDS``."""
 
 
 def _band(table: np.ndarray) -> dict[str, list[float]]:

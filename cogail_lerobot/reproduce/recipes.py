@@ -22,6 +22,8 @@ EXPERIMENTS_DIR = resource("eval")
 """The shipped experiment recipes (``eval/``); ``load_experiment`` resolves bare names against it."""
 BUDGET_NAMES = ("tiny", "small", "medium", "paper")
 """tiny: seconds (tests); small: minutes; medium: about half an hour on a 2-core machine; paper."""
+FIGURE_KINDS = ("curves", "strategy_space", "detector_curves", "role_switch")
+"""Figures an experiment can ask for (``Experiment.kind``), one builder each in ``figures.KINDS``."""
 REFERENCES = ("", "scripted_replay")
 """Reference lines a curves experiment can draw (``Experiment.reference``)."""
 PARTNERS = ("replay", "scripted")
@@ -92,8 +94,6 @@ def available_experiments() -> dict[str, str]:
 
 def load_experiment(name_or_path: str | Path) -> Experiment:
     """An experiment by name (``eval/<name>.yaml``) or by path to a yaml file."""
-    from cogail_lerobot.reproduce.figures import KINDS
-
     path = Path(name_or_path).expanduser()
     if not path.is_file():
         path = EXPERIMENTS_DIR / f"{name_or_path}.yaml"
@@ -109,8 +109,8 @@ def load_experiment(name_or_path: str | Path) -> Experiment:
         raise ValueError(f"{where} must be a yaml mapping, got {type(raw).__name__}.")
     fields = {f.name for f in dataclasses.fields(Experiment)} - {"path"}
     _check_keys(raw, fields, {"name", "kind", "title", "variants", "budgets"}, where)
-    if raw["kind"] not in KINDS:
-        raise ValueError(f"{where}: kind must be one of {sorted(KINDS)}, got {raw['kind']!r}.")
+    if raw["kind"] not in FIGURE_KINDS:
+        raise ValueError(f"{where}: kind must be one of {sorted(FIGURE_KINDS)}, got {raw['kind']!r}.")
     if raw.get("reference", "") not in REFERENCES:
         raise ValueError(f"{where}: reference must be one of {REFERENCES}, got {raw['reference']!r}.")
     if raw.get("partner", "replay") not in PARTNERS:

@@ -9,7 +9,8 @@ import pytest
 import yaml
 
 from cogail_lerobot.reproduce import commands
-from cogail_lerobot.reproduce.recipes import available_experiments, load_experiment
+from cogail_lerobot.reproduce.figures import KINDS
+from cogail_lerobot.reproduce.recipes import FIGURE_KINDS, available_experiments, load_experiment
 from cogail_lerobot.reproduce.runs import FINISHED, NEW, RESUMABLE, RUN_FILE, plan_runs
 
 ROOT = Path("/data/fetch_quest")
@@ -25,6 +26,11 @@ def test_recipes_in_eval_describe_the_papers_experiments():
     assert {0.3, 0.1, 0.01, 0.0} <= set(sweep) and min(sweep) < 0
     assert load_experiment("fig6").kind == "strategy_space"
     assert fig7.reference == load_experiment("fig8").reference == "scripted_replay"
+
+
+def test_every_figure_kind_a_recipe_may_name_has_a_builder():
+    assert set(KINDS) == set(FIGURE_KINDS)
+    assert {load_experiment(name).kind for name in available_experiments()} <= set(FIGURE_KINDS)
 
 
 @pytest.mark.parametrize(
