@@ -36,8 +36,8 @@ from pathlib import Path
 import torch
 from lerobot.policies.factory import make_policy
 
+from cogail_lerobot.data.expert import ExpertData, load_expert_data
 from cogail_lerobot.gail.discriminator import discriminator_loss
-from cogail_lerobot.gail.expert import ExpertData, load_expert_data
 from cogail_lerobot.gail.optim_step import OptimiserStep
 from cogail_lerobot.gail.parsing import parse_config
 from cogail_lerobot.gail.trainer import (

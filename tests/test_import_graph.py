@@ -2,7 +2,10 @@
 
 A cycle makes import order matter and hides which module owns a concept; a library module importing a
 command module drags argparse front doors (and their ``sys.argv`` handling) into library code. Both are
-read straight off the source with ``ast``, every import counted, those inside functions included.
+read straight off the source with ``ast``, every import counted, those inside functions included (only
+``if TYPE_CHECKING:`` blocks are left out: they never run). Library modules also keep the folders in one
+order (envs -> experts -> data -> policies -> gail -> evaluation -> ...): no two sub-packages import
+each other, however indirectly.
 """
 
 import ast
@@ -35,6 +38,16 @@ def _module_name(path: Path) -> str:
     if parts[-1] == "__init__":
         parts.pop()
     return ".".join(parts)
+
+
+# The package root is left out of the folder graph: importing it only registers the env and policy types,
+# which any module may need.
+KNOWN_PACKAGE_CYCLES: dict[frozenset[str], str] = {
+    frozenset({"cogail_lerobot.data", "cogail_lerobot.experts"}): (
+        "the demonstrators build data.episode.Episode records, while data.recipes runs the demonstrators"
+    ),
+}
+"""Folder cycles not yet broken, each with what creates it."""
 
 
 def _modules() -> dict[str, Path]:
@@ -155,3 +168,36 @@ def test_library_modules_do_not_import_command_modules():
         for target in sorted(targets & set(COMMAND_MODULES))
     ]
     assert not offenders, "library modules importing command modules:\n" + "\n".join(offenders)
+
+
+def test_sub_packages_do_not_import_each_other_in_a_cycle():
+    edges: dict[tuple[str, str], list[str]] = {}
+    folders: dict[str, set[str]] = {}
+    for name, targets in _graph().items():
+        if name in COMMAND_MODULES or name == PACKAGE:
+            continue
+        folder = ".".join(name.split(".")[:2])
+        folders.setdefault(folder, set())
+        for target in targets - {PACKAGE}:
+            other = ".".join(target.split(".")[:2])
+            if other != folder:
+                folders[folder].add(other)
+                edges.setdefault((folder, other), []).append(f"{name} -> {target}")
+    for targets in list(folders.values()):
+        for target in targets:
+            folders.setdefault(target, set())
+    cycles = {frozenset(component): component for component in _components(folders) if len(component) > 1}
+    report = [
+        " <-> ".join(component)
+        + "\n    "
+        + "\n    ".join(
+            line
+            for (source, target), lines in sorted(edges.items())
+            if source in component and target in component
+            for line in lines
+        )
+        for key, component in cycles.items()
+        if key not in KNOWN_PACKAGE_CYCLES
+    ]
+    assert not report, "sub-packages importing each other:\n" + "\n".join(report)
+    assert set(KNOWN_PACKAGE_CYCLES) <= set(cycles), "a known folder cycle is gone: drop it from the list"

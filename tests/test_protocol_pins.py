@@ -13,12 +13,12 @@ import torch
 
 from cogail_lerobot.demo import SHIPPED_CHECKPOINT
 from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim
+from cogail_lerobot.envs.simulators import training_env
 from cogail_lerobot.evaluation.interactive import play
 from cogail_lerobot.evaluation.partners import ScriptedPartner, partner_seeds
 from cogail_lerobot.evaluation.replay import ReplayDemos, replay_evaluate
 from cogail_lerobot.experts.fetch_quest import ScriptedHuman, demonstrate
 from cogail_lerobot.gail.rollout import EpisodeStreams
-from cogail_lerobot.gail.simulators import training_env
 from cogail_lerobot.gail.trainer import collect_rollout
 from cogail_lerobot.policies.loading import load_policy
 from cogail_lerobot.viz import rollout as viz_rollout

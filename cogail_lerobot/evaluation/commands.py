@@ -24,7 +24,7 @@ RESULT_FILE = "replay_eval.json"
 
 
 def _parser() -> argparse.ArgumentParser:
-    from cogail_lerobot.gail.simulators import TRAINING_ENVS
+    from cogail_lerobot.envs.simulators import TRAINING_ENVS
 
     parser = argparse.ArgumentParser(prog="cogail eval", description="Evaluate a trained checkpoint.")
     protocols = parser.add_subparsers(dest="protocol", required=True)
@@ -113,8 +113,8 @@ def run_replay(args: argparse.Namespace) -> tuple[dict, Path]:
     import cogail_lerobot  # noqa: F401  (registers the policy types)
     from cogail_lerobot.data.metadata import load_metadata
     from cogail_lerobot.data.recipes import default_root
+    from cogail_lerobot.envs.simulators import TRAINING_ENVS
     from cogail_lerobot.evaluation.replay import load_replay_demos, replay_evaluate, scripted_reference
-    from cogail_lerobot.gail.simulators import TRAINING_ENVS
 
     if args.robot == "policy":
         if args.policy_path is None:

@@ -5,7 +5,7 @@ an episode's strategy mid-game (``set_strategy``), which the strategy-switch pro
 
 - ``BcHuman`` is cloned from the held-out split only, as Overcooked-AI's human proxy is fitted on data
   the agent never saw: per strategy label, the (K-frame history, human action) samples of its held-out
-  demonstrations (``gail.expert.load_expert_data``), and at each step the human action of the sample
+  demonstrations (``data.expert.load_expert_data``), and at each step the human action of the sample
   whose history is nearest to the current one. A regressor trained by MSE (the ``cogail_bc`` network
   and warm start) cannot serve here: it averages the demonstrations' moves, and near the one-cell
   corridors and buttons its small predicted deltas round to 0 on the game's 0.1 grid, so it stops a
@@ -27,10 +27,10 @@ import numpy as np
 import torch
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+from cogail_lerobot.data.expert import load_expert_data
 from cogail_lerobot.data.metadata import DatasetMetadata
 from cogail_lerobot.data.recipes import MAX_SPLITS, SEED_BLOCK
 from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim
-from cogail_lerobot.gail.expert import load_expert_data
 
 PARTNER_KINDS = ("bc", "scripted")
 PARTNER_SEED_BASE = 1_000_000_000

@@ -36,7 +36,7 @@ from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION
 
 from cogail_lerobot.data.metadata import DatasetMetadata, load_metadata
-from cogail_lerobot.gail.simulators import (
+from cogail_lerobot.envs.simulators import (
     Simulator,
     TrainingEnv,
     dataset_env,
@@ -182,8 +182,8 @@ def scripted_replay_evaluate(
     Demo i's robot plays the demo's strategy with noise seed ``seeds[i]``; with the demo's own seed it
     replays the demo exactly, with one the dataset never used it is the reference described above.
     """
+    from cogail_lerobot.envs.simulators import FETCH_QUEST
     from cogail_lerobot.experts.fetch_quest import ScriptedRobot
-    from cogail_lerobot.gail.simulators import FETCH_QUEST
 
     if demos.env is not FETCH_QUEST:
         raise ValueError(

@@ -19,8 +19,8 @@ from dataclasses import dataclass
 from lerobot.configs.default import DatasetConfig
 from lerobot.configs.train import TrainPipelineConfig
 
+from cogail_lerobot.envs.simulators import training_env
 from cogail_lerobot.gail.discriminator import DISC_LOSSES
-from cogail_lerobot.gail.simulators import training_env
 
 GAIL_POLICY_TYPES = ("cogail", "cogail_alpha1", "ma_gail", "cogail_bc")
 """Policy types this trainer knows; ``cogail_bc`` stops after the behaviour-cloning phase."""

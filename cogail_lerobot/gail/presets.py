@@ -23,7 +23,7 @@ from pathlib import Path
 
 import yaml
 
-from cogail_lerobot.gail.simulators import FETCH_QUEST_ENV, HANDOVER_ENV
+from cogail_lerobot.envs.simulators import FETCH_QUEST_ENV, HANDOVER_ENV
 from cogail_lerobot.resources import resource
 
 POLICY_PRESETS_DIR = resource("policies")

@@ -1,7 +1,7 @@
 """Self-play episode streams and the rollout batch they fill.
 
 ``EpisodeStreams`` is the part of the environment that outlives one update: N simulated episodes (of
-either env, see ``simulators.py``), each one's K-frame history and its strategy code z (fixed for the
+either env, see ``envs/simulators.py``), each one's K-frame history and its strategy code z (fixed for the
 episode, drawn from the stratified prior when the episode starts). Episodes run on across update
 boundaries, as in the original's single long-running env. ``Rollout`` holds one update's worth of (T, N)
 tensors.
@@ -17,7 +17,7 @@ import torch
 from torch import Tensor
 
 from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim, StateHistory
-from cogail_lerobot.gail.simulators import Simulator
+from cogail_lerobot.envs.simulators import Simulator
 
 logger = logging.getLogger(__name__)
 

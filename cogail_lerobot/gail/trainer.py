@@ -10,7 +10,7 @@
         evaluate       replay the held-out demos now and then, keep the best checkpoint
         checkpoint     LeRobot checkpoint dir + everything needed to resume
 
-The simulator is the run's ``--env.type`` (``simulators.py``): the 2D game in-process, or the robosuite
+The simulator is the run's ``--env.type`` (``envs/simulators.py``): the 2D game in-process, or the robosuite
 handover in worker processes, which are ended when training stops, however it stops. LeRobot supplies
 the config, policy factory, processors and checkpoint layout; ``checkpoint.py`` adds the trainer's own
 state to it.
@@ -37,8 +37,10 @@ from lerobot.utils.random_utils import set_seed
 from torch import Tensor
 from tqdm.auto import tqdm
 
+from cogail_lerobot.data.expert import ExpertData, check_dataset_features, load_expert_data
 from cogail_lerobot.data.metadata import load_metadata
 from cogail_lerobot.data.recipes import build_if_missing, default_root, load_recipe
+from cogail_lerobot.envs.simulators import open_simulator, training_env
 from cogail_lerobot.evaluation.replay import ReplayDemos, load_replay_demos, replay_evaluate
 from cogail_lerobot.gail.checkpoint import (
     TrainState,
@@ -49,12 +51,10 @@ from cogail_lerobot.gail.checkpoint import (
 from cogail_lerobot.gail.config import GailTrainConfig
 from cogail_lerobot.gail.curves import CURVE_FILE, MetricsLog, plot_learning_curve
 from cogail_lerobot.gail.discriminator import Discriminator, discriminator_loss
-from cogail_lerobot.gail.expert import ExpertData, check_dataset_features, load_expert_data
 from cogail_lerobot.gail.losses import strategy_classifier_loss, strategy_reconstruction_loss, warm_start_loss
 from cogail_lerobot.gail.normalizer import ReturnScaler
 from cogail_lerobot.gail.optim_step import COMPILE_OPTIONS, OptimiserStep
 from cogail_lerobot.gail.rollout import EpisodeStreams, ExpertCodePrior, Rollout
-from cogail_lerobot.gail.simulators import open_simulator, training_env
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
 
 logger = logging.getLogger(__name__)

@@ -300,8 +300,8 @@ def _evaluate(
 def _scripted_episodes(demos: ReplayDemos, root: Path, partner: Partner):
     """(strategies, roles, noise seeds) of the scripted human's episodes: ``partner.episodes`` per
     strategy label of the split, each strategy's role the one its split episodes show."""
+    from cogail_lerobot.envs.simulators import FETCH_QUEST
     from cogail_lerobot.evaluation.partners import unused_partner_seeds
-    from cogail_lerobot.gail.simulators import FETCH_QUEST
 
     if demos.env is not FETCH_QUEST:
         raise ValueError(f"The scripted partner plays Fetch-Quest; this dataset is {demos.env.name}'s.")

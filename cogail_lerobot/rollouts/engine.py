@@ -22,7 +22,7 @@ from cogail_lerobot.envs.fetch_quest.simulator import StateHistory, StepResult
 from cogail_lerobot.rollouts.seats import HumanSeat, RobotSeat
 
 if TYPE_CHECKING:
-    from cogail_lerobot.gail.simulators import Simulator
+    from cogail_lerobot.envs.simulators import Simulator
 
 
 @dataclass

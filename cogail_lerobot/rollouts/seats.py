@@ -21,7 +21,7 @@ from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
 from cogail_lerobot.policies.cogail_role_switch.modeling_cogail_role_switch import CogailRoleSwitchPolicy
 
 if TYPE_CHECKING:
-    from cogail_lerobot.gail.simulators import Simulator
+    from cogail_lerobot.envs.simulators import Simulator
 
 
 class RobotSeat(Protocol):

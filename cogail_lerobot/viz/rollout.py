@@ -73,8 +73,8 @@ from cogail_lerobot.viz.scenes import SCENES, LabelledScene
 
 if TYPE_CHECKING:
     from cogail_lerobot.envs.handover.vector import HandoverVectorSim
+    from cogail_lerobot.envs.simulators import Simulator
     from cogail_lerobot.experts.handover import ScriptedHuman as HandoverScriptedHuman
-    from cogail_lerobot.gail.simulators import Simulator
 
 PARTNERS = ("self", "replay", "scripted")
 ACTION_GROUP = "action"
@@ -391,7 +391,7 @@ def _make_sim(
 
 def _demo_scenes(sim: HandoverVectorSim, seeds: np.ndarray, roles: Sequence[int]) -> np.ndarray:
     """The handover scenes a demonstrator starts from with these roles and seeds."""
-    from cogail_lerobot.gail.simulators import HANDOVER
+    from cogail_lerobot.envs.simulators import HANDOVER
 
     return HANDOVER.start_scenes(sim, seeds, np.asarray(roles, dtype=np.int64))
 

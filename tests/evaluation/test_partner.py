@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 import torch
 
+from cogail_lerobot.data.expert import load_expert_data
 from cogail_lerobot.data.metadata import load_metadata
 from cogail_lerobot.data.writer import open_dataset
 from cogail_lerobot.evaluation import protocols
 from cogail_lerobot.evaluation.codes import load_demo_frames
 from cogail_lerobot.evaluation.interactive import FAILURE_CAUSES, play
 from cogail_lerobot.evaluation.partners import BcHuman, check_unused_seeds, fit_bc_humans, partner_seeds
-from cogail_lerobot.gail.expert import load_expert_data
 
 
 def _heldout_by_strategy(root) -> dict[int, list[int]]:

@@ -10,10 +10,10 @@ import pytest
 
 from cogail_lerobot.data.recipes import build_dataset, load_recipe
 from cogail_lerobot.data.writer import load_split
+from cogail_lerobot.envs.simulators import FETCH_QUEST, HANDOVER
 from cogail_lerobot.evaluation import commands
 from cogail_lerobot.evaluation.replay import load_replay_demos, replay_evaluate, scripted_replay_evaluate
 from cogail_lerobot.gail import commands as train_commands
-from cogail_lerobot.gail.simulators import FETCH_QUEST, HANDOVER
 
 from .conftest import PlannedRobot
 

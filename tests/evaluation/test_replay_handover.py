@@ -15,9 +15,9 @@ from lerobot.utils.constants import ACTION, OBS_STATE, PRETRAINED_MODEL_DIR
 from cogail_lerobot.data.metadata import load_metadata, load_split
 from cogail_lerobot.data.writer import open_dataset
 from cogail_lerobot.envs.handover.state import ACTION_DIM, ARM_ACTION_DIM, HISTORY, STATE_DIM
+from cogail_lerobot.envs.simulators import HANDOVER
 from cogail_lerobot.evaluation import commands
 from cogail_lerobot.evaluation.replay import ReplayDemos, load_replay_demos, replay_evaluate
-from cogail_lerobot.gail.simulators import HANDOVER
 from cogail_lerobot.policies import CogailConfig
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
 from cogail_lerobot.rollouts.seats import ReplayedHuman

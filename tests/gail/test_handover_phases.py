@@ -14,13 +14,13 @@ from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.utils.constants import ACTION, OBS_STATE
 
 from cogail_lerobot.envs.fetch_quest.simulator import StepResult
+from cogail_lerobot.envs.simulators import FETCH_QUEST, HANDOVER, dataset_env, replay_batch_size
 from cogail_lerobot.gail import commands
 from cogail_lerobot.gail.discriminator import Discriminator, discriminator_loss
 from cogail_lerobot.gail.normalizer import ReturnScaler
 from cogail_lerobot.gail.parsing import parse_config
 from cogail_lerobot.gail.presets import BUDGETS, HANDOVER_BUDGETS, expand_short_form
 from cogail_lerobot.gail.rollout import EpisodeStreams, Rollout
-from cogail_lerobot.gail.simulators import FETCH_QUEST, HANDOVER, dataset_env, replay_batch_size
 from cogail_lerobot.gail.trainer import _spread, collect_rollout, compute_advantages, discriminator_reward
 from cogail_lerobot.policies.cogail.configuration_cogail import CogailConfig
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy

@@ -12,9 +12,9 @@ import torch
 from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.utils.constants import ACTION, OBS_STATE
 
+from cogail_lerobot.data.expert import ExpertData
 from cogail_lerobot.gail.config import COMPILE_MIN_UPDATES
 from cogail_lerobot.gail.discriminator import discriminator_loss
-from cogail_lerobot.gail.expert import ExpertData
 from cogail_lerobot.gail.optim_step import OptimiserStep
 from cogail_lerobot.gail.parsing import parse_config
 from cogail_lerobot.gail.presets import expand_short_form

@@ -10,11 +10,11 @@ from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.utils.constants import ACTION, OBS_STATE
 
+from cogail_lerobot.data.expert import ExpertData, load_expert_data
 from cogail_lerobot.data.writer import load_split
 from cogail_lerobot.envs.fetch_quest.layout import MAX_STEPS, STATE_DIM
 from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim
 from cogail_lerobot.gail.discriminator import Discriminator, discriminator_loss
-from cogail_lerobot.gail.expert import ExpertData, load_expert_data
 from cogail_lerobot.gail.normalizer import ReturnScaler, RunningMeanStd
 from cogail_lerobot.gail.rollout import EpisodeStreams, ExpertCodePrior, Rollout, StratifiedPrior
 from cogail_lerobot.gail.trainer import co_gail_losses, compute_advantages

@@ -18,7 +18,7 @@ from torch import Tensor
 
 from cogail_lerobot.data.history import history_windows
 from cogail_lerobot.data.schema import STRATEGY_LABEL
-from cogail_lerobot.gail.simulators import TRAINING_ENVS, TrainingEnv
+from cogail_lerobot.envs.simulators import TRAINING_ENVS, TrainingEnv
 
 
 @dataclass
