@@ -16,15 +16,18 @@ import cogail_lerobot
 PACKAGE = "cogail_lerobot"
 ROOT = Path(cogail_lerobot.__file__).parent
 
-# Argparse front doors: each parses a command line and calls library code, nothing imports them but
-# another front door.
+# Argparse front doors, each with a `main(argv)`: they parse a command line and call library code, and
+# nothing but another front door imports them.
 COMMAND_MODULES = {
     "cogail_lerobot.cli": "the `cogail` entry point, dispatching to every sub-command",
     "cogail_lerobot.demo": "`cogail demo`, the train-evaluate-watch walkthrough",
     "cogail_lerobot.hub": "`cogail push` / `cogail pull` front door around the hub helpers",
     "cogail_lerobot.data.commands": "`cogail data ...` sub-commands",
     "cogail_lerobot.evaluation.commands": "`cogail eval` sub-commands",
-    "cogail_lerobot.evaluation.protocols": "`cogail eval` protocol table, the argparse of each",
+    "cogail_lerobot.evaluation.protocols": "`cogail eval <protocol>` dispatcher over the protocol table",
+    "cogail_lerobot.evaluation.partner": "`cogail eval partner`",
+    "cogail_lerobot.evaluation.strategy_switch": "`cogail eval strategy-switch`",
+    "cogail_lerobot.role_detection.protocol": "`cogail eval role-switch`",
     "cogail_lerobot.gail.commands": "`cogail train` front door",
     "cogail_lerobot.humans.commands": "`cogail record` / `cogail play`",
     "cogail_lerobot.reproduce.commands": "`cogail reproduce`",

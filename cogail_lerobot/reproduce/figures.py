@@ -251,7 +251,7 @@ def detector_curves(experiment: Experiment, runs: Sequence[Run], dataset_root: P
 
 def role_switch(experiment: Experiment, runs: Sequence[Run], dataset_root: Path) -> Figure:
     from cogail_lerobot.role_detection.evaluate import evaluate_role_switch
-    from cogail_lerobot.role_detection.protocol import (
+    from cogail_lerobot.role_detection.results import (
         plot_robots,
         pooled_robots,
         robot_summaries,

@@ -1,0 +1,84 @@
+"""The numbers, table and figure of a role-switch evaluation, per robot: the detector's pick (role
+switch), the told role (upper bound) and each fixed role.
+
+Shared by ``cogail eval role-switch`` (``protocol.py``) and ``cogail reproduce fig10``, so both report
+the same intervals the same way.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from cogail_lerobot.evaluation import harness
+from cogail_lerobot.evaluation.metrics import seed_summary, wilson_interval
+
+ROLE_SWITCH, UPPER_BOUND = "role_switch", "upper_bound"
+FIXED_PREFIX = "fixed_role_"
+
+
+def robot_summaries(report: dict) -> dict[str, dict]:
+    """Success count, rate and Wilson interval of each robot of one ``evaluate_role_switch`` report."""
+    robots = {ROLE_SWITCH: report[ROLE_SWITCH], UPPER_BOUND: report[UPPER_BOUND]}
+    robots |= {f"{FIXED_PREFIX}{role}": summary for role, summary in report["fixed_role"].items()}
+    summaries = {}
+    for name, summary in robots.items():
+        n = summary["num_episodes"]
+        wins = round(summary["success_rate"] * n)
+        summaries[name] = {
+            "episodes": n,
+            "successes": wins,
+            "success_rate": wins / n,
+            "ci95": list(wilson_interval(wins, n)),
+            "success_rate_by_role": summary["success_rate_by_role"],
+        }
+    return summaries
+
+
+def pooled_robots(per_policy: Sequence[dict]) -> dict[str, dict]:
+    """Each robot over every checkpoint: the Wilson interval of the pooled episodes beside the
+    t-interval of the per-checkpoint rates (NaN for one checkpoint)."""
+    pooled = {}
+    for name in per_policy[0]["robots"]:
+        wins = sum(p["robots"][name]["successes"] for p in per_policy)
+        n = sum(p["robots"][name]["episodes"] for p in per_policy)
+        pooled[name] = {
+            "episodes": n,
+            "successes": wins,
+            "success_rate": wins / n,
+            "ci95": list(wilson_interval(wins, n)),
+            "over_checkpoints": seed_summary([p["robots"][name]["success_rate"] for p in per_policy]),
+        }
+    return pooled
+
+
+def plot_robots(robots: dict[str, dict], title: str, path: Path) -> None:
+    """Bars of each robot's success with its 95% Wilson interval over the pooled episodes."""
+    plt = harness.pyplot()
+    names = list(robots)
+    rates = np.array([robots[n]["success_rate"] for n in names])
+    ci = np.array([robots[n]["ci95"] for n in names]).T
+    fig, ax = plt.subplots(figsize=(1.4 * len(names) + 2.5, 4.2))
+    colors = [f"C{i % 10}" for i in range(len(names))]
+    ax.bar(range(len(names)), rates, yerr=[rates - ci[0], ci[1] - rates], color=colors, capsize=4)
+    ax.set_xticks(range(len(names)), [n.replace("_", " ") for n in names], fontsize=8)
+    ax.set(ylabel="success rate", ylim=(0, 1.05))
+    ax.set_title(f"{title}\n95% Wilson intervals over {robots[names[0]]['episodes']} episodes", fontsize=9)
+    ax.grid(axis="y", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def robot_table(robots: dict[str, dict]) -> list[str]:
+    """The report's table of the robots (shared with ``cogail reproduce fig10``)."""
+    lines = ["| robot | success | 95% CI (episodes) | 95% CI (checkpoints) |", "| --- " * 4 + "|"]
+    for name, robot in robots.items():
+        lines.append(
+            f"| {name.replace('_', ' ')} | {robot['successes']}/{robot['episodes']} "
+            f"({harness.percent(robot['success_rate'])}) | {harness.interval(robot['ci95'])} | "
+            f"{harness.interval(robot['over_checkpoints']['ci95'])} |"
+        )
+    return [*lines, "", "All numbers (per checkpoint, per role, detector accuracy): `results.json`.", ""]
