@@ -251,7 +251,7 @@ def detector_curves(experiment: Experiment, runs: Sequence[Run], dataset_root: P
 
 def role_switch(experiment: Experiment, runs: Sequence[Run], dataset_root: Path) -> Figure:
     from cogail_lerobot.role_detection.evaluate import evaluate_role_switch
-    from cogail_lerobot.role_detection.protocol import (
+    from cogail_lerobot.role_detection.results import (
         plot_robots,
         pooled_robots,
         robot_summaries,
@@ -296,6 +296,7 @@ KINDS: dict[str, Callable[[Experiment, Sequence[Run], Path], Figure]] = {
     "detector_curves": detector_curves,
     "role_switch": role_switch,
 }
+"""A builder for each of ``recipes.FIGURE_KINDS``."""
 
 
 def _band(table: np.ndarray) -> dict[str, list[float]]:
