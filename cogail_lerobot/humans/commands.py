@@ -109,7 +109,7 @@ def record(argv: list[str]) -> int:
     args = build_record_parser().parse_args(argv)
     from cogail_lerobot.humans.saving import check_destination, save_dataset
     from cogail_lerobot.humans.session import SecondPlayer, Session
-    from cogail_lerobot.humans.window import GameWindow
+    from cogail_lerobot.humans.window import GameWindow, NoDisplayError
 
     try:
         check_destination(args.root)
@@ -118,7 +118,11 @@ def record(argv: list[str]) -> int:
     except (ControlsError, ValueError) as error:
         print(f"cogail record: {error}", file=sys.stderr)
         return 2
-    window = GameWindow("cogail record: 2D-Fetch-Quest")
+    try:
+        window = GameWindow("cogail record: 2D-Fetch-Quest")
+    except NoDisplayError as error:
+        print(f"cogail record: {error}", file=sys.stderr)
+        return 2
     session = Session(window, controls, SecondPlayer(), config)
     code = 0
     try:
@@ -143,7 +147,7 @@ def play(argv: list[str]) -> int:
     from cogail_lerobot.humans.policy_robot import PolicyRobot
     from cogail_lerobot.humans.saving import check_destination, save_dataset, save_recording
     from cogail_lerobot.humans.session import Session
-    from cogail_lerobot.humans.window import GameWindow
+    from cogail_lerobot.humans.window import GameWindow, NoDisplayError
     from cogail_lerobot.policies.loading import load_policy
 
     try:
@@ -155,7 +159,11 @@ def play(argv: list[str]) -> int:
     except (ControlsError, ValueError, FileNotFoundError) as error:
         print(f"cogail play: {error}", file=sys.stderr)
         return 2
-    window = GameWindow(f"cogail play: you and {robot.title}")
+    try:
+        window = GameWindow(f"cogail play: you and {robot.title}")
+    except NoDisplayError as error:
+        print(f"cogail play: {error}", file=sys.stderr)
+        return 2
     session = Session(window, controls, robot, config)
     code = 0
     try:

@@ -35,15 +35,31 @@ LINE_PX = 22
 PANEL_PX = PANEL_LINES * LINE_PX + 12
 BOARD_SIZE = (NUM_COLS * CELL_PX, NUM_ROWS * CELL_PX)
 WINDOW_SIZE = (BOARD_SIZE[0], BOARD_SIZE[1] + PANEL_PX)
+HEADLESS_DRIVERS = ("offscreen", "dummy")
+"""SDL video drivers that draw nowhere visible: fine when asked for, a mistake when SDL falls back to them."""
 BANNER_COLORS = {"won": (90, 205, 95), "lost": (235, 95, 80), "info": (245, 245, 245)}
+
+
+class NoDisplayError(RuntimeError):
+    """No window can open here (no desktop session, no X server)."""
 
 
 class GameWindow:
     """One pygame window; ``show`` draws a frame and its panel and flips the display."""
 
     def __init__(self, title: str):
-        pygame.display.init()
-        self.surface = pygame.display.set_mode(WINDOW_SIZE)
+        fix = "Run this on a desktop, under a virtual display (`xvfb-run cogail ...`), or with "
+        fix += "SDL_VIDEODRIVER=dummy to play headless."
+        try:
+            pygame.display.init()
+            self.surface = pygame.display.set_mode(WINDOW_SIZE)
+        except pygame.error as error:
+            driver = os.environ.get("SDL_VIDEODRIVER", "SDL's default")
+            raise NoDisplayError(f"No window can open ({driver} video driver: {error}). {fix}") from None
+        if "SDL_VIDEODRIVER" not in os.environ and pygame.display.get_driver() in HEADLESS_DRIVERS:
+            # With no display SDL falls back to drawing off screen: a game nobody could see.
+            pygame.display.quit()
+            raise NoDisplayError(f"No display found (SDL fell back to its off-screen driver). {fix}")
         pygame.display.set_caption(title)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)  # the default font is found through pkg_resources

@@ -229,3 +229,24 @@ def test_play_keeps_the_sessions_as_a_dataset_and_a_rerun_recording(tmp_path, dr
 def test_play_refuses_a_folder_that_is_not_a_checkpoint(tmp_path, capsys):
     assert commands.play(["--policy.path", str(tmp_path)]) == 2
     assert "not a policy checkpoint" in capsys.readouterr().err
+
+
+def test_without_a_display_the_commands_refuse_instead_of_playing_an_invisible_game(tmp_path):
+    # A fresh process with no display and no driver named: importing the package must not choose one
+    # (a driver set at import would hide the window on a desktop), and SDL's off-screen fallback is refused.
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k not in ("SDL_VIDEODRIVER", "DISPLAY", "WAYLAND_DISPLAY")}
+    script = (
+        "import os, cogail_lerobot.humans.window, cogail_lerobot.envs.fetch_quest.render\n"
+        "from cogail_lerobot.humans import commands\n"
+        "print('driver', os.environ.get('SDL_VIDEODRIVER'))\n"
+        f"print('rc', commands.record(['fetch_quest', '--root', {str(tmp_path / 'r')!r}]))\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=300
+    )
+    assert "driver None" in done.stdout and "rc 2" in done.stdout, done.stderr[-2000:]
+    assert "No display found" in done.stderr and not (tmp_path / "r").exists()

@@ -1,7 +1,8 @@
 """Headless pygame drawing of 2D-Fetch-Quest frames, as RGB arrays and as episode PNGs.
 
-Everything is drawn with shapes on ``pygame.Surface``s: no window opens and no image file is read, so
-frames render on servers and in vector-env worker processes (SDL's dummy video driver). The level's
+Everything is drawn with shapes on ``pygame.Surface``s: no window opens, no video driver is needed and no
+image file is read, so frames render on servers and in vector-env worker processes. The video driver is
+left to whoever opens a window (``humans.window``): setting one here would hide that window. The level's
 static part (floor, walls, buttons, flags, doors) is drawn once per door state and copied for each frame,
 and surfaces store bytes in RGB order, so a frame costs two memory copies plus a few small shapes.
 
@@ -21,7 +22,6 @@ import numpy as np
 
 from cogail_lerobot.envs.fetch_quest.layout import DEFAULT_LEVEL, NUM_COLS, NUM_ROWS, STATE_DIM, Level
 
-os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
 with warnings.catch_warnings():
     # pygame 2.6 warns on import that pkg_resources is deprecated; nothing here depends on it.
