@@ -85,22 +85,12 @@ def add_common_arguments(parser: argparse.ArgumentParser, protocol: str) -> None
 
 def load_policies(paths: list[Path], device: str) -> list[LoadedPolicy]:
     """Each checkpoint as a co-policy that can play 2D-Fetch-Quest."""
-    from lerobot.configs.policies import PreTrainedConfig
-    from lerobot.policies.factory import get_policy_class
-
-    import cogail_lerobot  # noqa: F401  (registers the policy types)
     from cogail_lerobot.evaluation.interactive import check_fetch_quest_policy
+    from cogail_lerobot.policies.loading import load_policy
 
     loaded = []
     for path in paths:
-        if not (path / "config.json").is_file():
-            raise FileNotFoundError(
-                f"{path} is not a policy checkpoint (no config.json); pass a pretrained_model folder, e.g. "
-                "OUTPUT_DIR/checkpoints/last/pretrained_model."
-            )
-        config = PreTrainedConfig.from_pretrained(path)
-        config.device = device
-        policy = get_policy_class(config.type).from_pretrained(path, config=config)
+        policy = load_policy(path, device)
         check_fetch_quest_policy(policy, str(path))
         train_config = path / "train_config.json"
         seed = json.loads(train_config.read_text()).get("seed") if train_config.is_file() else None

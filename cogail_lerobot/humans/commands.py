@@ -108,8 +108,7 @@ def _controls(args: argparse.Namespace, players: int, key_maps: tuple[str, ...])
 def record(argv: list[str]) -> int:
     args = build_record_parser().parse_args(argv)
     from cogail_lerobot.humans.saving import check_destination, save_dataset
-    from cogail_lerobot.humans.session import SecondPlayer, Session
-    from cogail_lerobot.humans.window import GameWindow, NoDisplayError
+    from cogail_lerobot.humans.session import SecondPlayer
 
     try:
         check_destination(args.root)
@@ -118,36 +117,23 @@ def record(argv: list[str]) -> int:
     except (ControlsError, ValueError) as error:
         print(f"cogail record: {error}", file=sys.stderr)
         return 2
-    try:
-        window = GameWindow("cogail record: 2D-Fetch-Quest")
-    except NoDisplayError as error:
-        print(f"cogail record: {error}", file=sys.stderr)
-        return 2
-    session = Session(window, controls, SecondPlayer(), config)
-    code = 0
-    try:
-        session.run()
-    except KeyboardInterrupt:
-        print("interrupted: saving the episodes kept so far", file=sys.stderr)
-        code = _INTERRUPTED
-    finally:
-        window.close()
-        if session.kept:
-            when = time.strftime("%Y-%m-%dT%H:%M:%S")
-            provenance = {"source": "recorded", "input": args.input, "time": when}
-            indices = save_dataset(args.root, session.kept, args.heldout_every, provenance, args.repo_id)
-            print(f"saved {len(indices)} episodes to {args.root} (episodes {indices[0]}..{indices[-1]})")
-        else:
+
+    def save(kept) -> None:
+        if not kept:
             print(f"no episode kept; {args.root} is unchanged")
-    return code
+            return
+        when = time.strftime("%Y-%m-%dT%H:%M:%S")
+        provenance = {"source": "recorded", "input": args.input, "time": when}
+        indices = save_dataset(args.root, kept, args.heldout_every, provenance, args.repo_id)
+        print(f"saved {len(indices)} episodes to {args.root} (episodes {indices[0]}..{indices[-1]})")
+
+    return _run_session("cogail record", "2D-Fetch-Quest", controls, SecondPlayer(), config, save)
 
 
 def play(argv: list[str]) -> int:
     args = build_play_parser().parse_args(argv)
     from cogail_lerobot.humans.policy_robot import PolicyRobot
     from cogail_lerobot.humans.saving import check_destination, save_dataset, save_recording
-    from cogail_lerobot.humans.session import Session
-    from cogail_lerobot.humans.window import GameWindow, NoDisplayError
     from cogail_lerobot.policies.loading import load_policy
 
     try:
@@ -159,12 +145,31 @@ def play(argv: list[str]) -> int:
     except (ControlsError, ValueError, FileNotFoundError) as error:
         print(f"cogail play: {error}", file=sys.stderr)
         return 2
+
+    def save(kept) -> None:
+        print(f"{len(kept)} episodes kept, {sum(e.success for e in kept)} won")
+        if kept and args.save is not None:
+            provenance = {"source": "play", "policy": str(args.policy_path), "input": args.input}
+            indices = save_dataset(args.save, kept, 3, provenance, "cogail/fetch_quest_play")
+            print(f"saved {len(indices)} episodes to {args.save}")
+        if kept and args.rrd is not None:
+            describe = {"policy": str(args.policy_path), "partner": "a person"}
+            print(f"wrote {save_recording(args.rrd, kept, describe)} (open it with `rerun {args.rrd}`)")
+
+    return _run_session("cogail play", f"you and {robot.title}", controls, robot, config, save)
+
+
+def _run_session(command: str, title: str, controls, teammate, config, save) -> int:
+    """Open the window, run the session and hand its kept episodes to ``save`` however it ends."""
+    from cogail_lerobot.humans.session import Session
+    from cogail_lerobot.humans.window import GameWindow, NoDisplayError
+
     try:
-        window = GameWindow(f"cogail play: you and {robot.title}")
+        window = GameWindow(f"{command}: {title}")
     except NoDisplayError as error:
-        print(f"cogail play: {error}", file=sys.stderr)
+        print(f"{command}: {error}", file=sys.stderr)
         return 2
-    session = Session(window, controls, robot, config)
+    session = Session(window, controls, teammate, config)
     code = 0
     try:
         session.run()
@@ -173,14 +178,5 @@ def play(argv: list[str]) -> int:
         code = _INTERRUPTED
     finally:
         window.close()
-        kept = session.kept
-        won = sum(e.success for e in kept)
-        print(f"{len(kept)} episodes kept, {won} won")
-        if kept and args.save is not None:
-            provenance = {"source": "play", "policy": str(args.policy_path), "input": args.input}
-            indices = save_dataset(args.save, kept, 3, provenance, "cogail/fetch_quest_play")
-            print(f"saved {len(indices)} episodes to {args.save}")
-        if kept and args.rrd is not None:
-            describe = {"policy": str(args.policy_path), "partner": "a person"}
-            print(f"wrote {save_recording(args.rrd, kept, describe)} (open it with `rerun {args.rrd}`)")
+        save(session.kept)
     return code

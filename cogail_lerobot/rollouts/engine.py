@@ -98,8 +98,10 @@ def run_episodes(
             joint = np.concatenate([moves, robot.act(sim, obs, moves)], axis=1)
         result = sim.step(joint)
         ended = active & (result.done | (t + 1 >= lengths))
-        for recorder in recorders:
-            recorder.record(Step(t, obs, moves, joint, result, active.copy(), ended, robot))
+        if recorders:
+            step = Step(t, obs, moves, joint, result, active.copy(), ended, robot)
+            for recorder in recorders:
+                recorder.record(step)
         played += active
         success |= result.success & active
         if ended.any():

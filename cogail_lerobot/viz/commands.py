@@ -366,19 +366,9 @@ def _open_viz_dataset(root: Path) -> tuple[LeRobotDataset, Scene]:
 
 
 def _load_policy(args: argparse.Namespace):
-    from lerobot.configs.policies import PreTrainedConfig
-    from lerobot.policies.factory import get_policy_class
+    from cogail_lerobot.policies.loading import load_policy
 
-    import cogail_lerobot  # noqa: F401  (registers the policy types)
-
-    if not (args.policy_path / "config.json").is_file():
-        raise FileNotFoundError(
-            f"{args.policy_path} is not a policy checkpoint (no config.json); pass a pretrained_model "
-            "folder, e.g. OUTPUT_DIR/checkpoints/last/pretrained_model."
-        )
-    config = PreTrainedConfig.from_pretrained(args.policy_path)
-    config.device = args.device
-    return get_policy_class(config.type).from_pretrained(args.policy_path, config=config)
+    return load_policy(args.policy_path, args.device)
 
 
 def _dataset_root(args: argparse.Namespace) -> Path | None:
