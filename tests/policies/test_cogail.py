@@ -75,6 +75,8 @@ def test_a_normalising_config_is_refused_where_raw_states_are_fed():
         ({"history": 0}, "history"),
         ({"z_mode": "posterior"}, "z_mode"),
         ({"actor_hidden": ()}, "actor_hidden"),
+        ({"unstick_noise": -1.0}, "unstick_noise"),
+        ({"unstick_noise": 5.0, "history": 1}, "unstick_noise"),
     ],
 )
 def test_config_rejects_bad_values(fields, message):
@@ -207,6 +209,39 @@ def test_infer_mode_returns_the_robot_half_for_psis_code(policy):
     expected = policy.model.actor(obs, policy.model.psi(obs, human))[:, 2:]
     assert robot.shape == (3, 2)
     torch.testing.assert_close(robot, expected)
+
+
+def test_unstick_noise_moves_only_the_rows_whose_game_froze_and_only_the_robot_half(policy):
+    policy.config.z_mode, policy.config.unstick_noise = "infer", 5.0
+    human = torch.zeros(3, 2)
+    first, second = torch.rand(3, 10), torch.rand(3, 10)
+    second[0] = first[0]  # row 0: nothing moved on the last step
+    policy.select_action({OBS_STATE: first, OBS_HUMAN_ACTION: human})
+    robot = policy.select_action({OBS_STATE: second, OBS_HUMAN_ACTION: human})
+    policy.reset()
+    policy.history_from_batch({OBS_STATE: first})
+    obs = policy.history_from_batch({OBS_STATE: second})
+    mean = policy.model.actor(obs, policy.model.psi(obs, human))[:, 2:]
+    torch.testing.assert_close(robot[1:], mean[1:])
+    assert (robot[0] - mean[0]).abs().min() > 0
+    assert robot.shape == (3, 2)
+
+
+def test_unstick_noise_is_reproducible_from_the_seed_and_off_by_default(policy):
+    assert CogailConfig(device="cpu").unstick_noise == 0.0
+    frozen = torch.rand(2, 10)
+
+    def frozen_actions(scale: float) -> torch.Tensor:
+        policy.reset()
+        policy.set_z_seed(3)
+        policy.config.unstick_noise = scale
+        policy.select_action({OBS_STATE: frozen})
+        return policy.select_action({OBS_STATE: frozen})
+
+    noisy = frozen_actions(5.0)
+    torch.testing.assert_close(noisy, frozen_actions(5.0))
+    mean = frozen_actions(0.0)
+    assert not torch.allclose(noisy, mean)
 
 
 def test_infer_mode_without_the_human_action_names_the_key(policy):

@@ -37,8 +37,13 @@ class CogailConfig(PreTrainedConfig):
             U(-1, 1)^latent_dim and the full joint action (the policy mean) is returned, as in self-play.
             "infer": ψ re-infers z at every step from the history and ``observation.human_action``, and only
             the robot half of the mean is returned, as in Co-GAIL's replay evaluation.
-        z_seed: Seed of the generator that draws z in "prior" mode; None seeds it from torch's global
-            RNG when the policy is built, so LeRobot's ``--seed`` decides it.
+        z_seed: Seed of the generator that draws z in "prior" mode (and the ``unstick_noise``); None seeds
+            it from torch's global RNG when the policy is built, so LeRobot's ``--seed`` decides it.
+        unstick_noise: Where the newest state frame equals the one before it, nothing moved on the last
+            step, and in a deterministic game the policy mean would repeat its move (one the game rounds to
+            nothing, or one into a wall) until the episode ends. ``select_action`` then adds Gaussian noise
+            of this many learned standard deviations to the action it returns, until something moves. 0
+            (the paper's evaluation) always returns the mean.
         normalization_mapping: Identity for states and actions: Co-GAIL's states are already scaled to about
             [0, 1] and its actions are cell deltas, and the networks were tuned on those units.
         actor_hidden: Hidden sizes of the actor MLP (Tanh), input K*S + latent_dim.
@@ -66,6 +71,7 @@ class CogailConfig(PreTrainedConfig):
     latent_dim: int = 2
     z_mode: str = "prior"
     z_seed: int | None = None
+    unstick_noise: float = 0.0
 
     normalization_mapping: dict[str, NormalizationMode] = field(
         default_factory=lambda: {
@@ -102,6 +108,11 @@ class CogailConfig(PreTrainedConfig):
             raise ValueError(f"`latent_dim` must be >= 0, got {self.latent_dim}.")
         if self.z_mode not in Z_MODES:
             raise ValueError(f"`z_mode` must be one of {Z_MODES}, got {self.z_mode!r}.")
+        if self.unstick_noise < 0 or (self.unstick_noise and self.history < 2):
+            raise ValueError(
+                f"`unstick_noise` must be >= 0 and needs `history` >= 2 (it compares the last two frames); got "
+                f"unstick_noise={self.unstick_noise}, history={self.history}."
+            )
         if self.bc_code not in BC_CODES:
             raise ValueError(f"`bc_code` must be one of {BC_CODES}, got {self.bc_code!r}.")
         if self.bc_code == "psi" and not self.latent_dim:

@@ -46,6 +46,7 @@ class CogailPolicy(NamedWeightFileErrors, PreTrainedPolicy):
         self.config = config
         self.model = self._build_model()
         self._z_generator = torch.Generator()
+        self._unstick_generator = torch.Generator()
         seed = config.z_seed if config.z_seed is not None else int(torch.randint(2**62, ()).item())
         self.set_z_seed(seed)
         self._logged_offline_objective = False
@@ -65,8 +66,9 @@ class CogailPolicy(NamedWeightFileErrors, PreTrainedPolicy):
         """(B, d) code the last action was chosen for: ψ's (``z_mode="infer"``) or the episode's z."""
 
     def set_z_seed(self, seed: int) -> None:
-        """Reseed the generator that draws the per-episode z of ``z_mode="prior"``."""
+        """Reseed the generators that draw the per-episode z of ``z_mode="prior"`` and the unstick noise."""
         self._z_generator.manual_seed(seed)
+        self._unstick_generator.manual_seed(seed + 1)
 
     def distribution(self, obs: Tensor, z: Tensor) -> Normal:
         """Per-dimension Gaussian over the joint action (sum ``log_prob`` over the last dim for the joint)."""
@@ -123,7 +125,8 @@ class CogailPolicy(NamedWeightFileErrors, PreTrainedPolicy):
         obs = self.history_from_batch(batch)
         if self.config.z_mode == "infer":
             self.last_codes = self._inferred_z(batch, obs)
-            return self.model.actor(obs, self.last_codes)[:, self.config.human_action_dim :]
+            robot = slice(self.config.human_action_dim, None)
+            return self._unstuck(obs, self.model.actor(obs, self.last_codes)[:, robot], robot)
         if self._z is None:
             self._z = uniform_codes(obs.shape[0], self.config.latent_dim, obs, self._z_generator)
         elif self._z.shape[0] != obs.shape[0]:
@@ -132,7 +135,18 @@ class CogailPolicy(NamedWeightFileErrors, PreTrainedPolicy):
                 f"policy.reset() when the environments reset."
             )
         self.last_codes = self._z
-        return self.model.actor(obs, self._z)
+        return self._unstuck(obs, self.model.actor(obs, self._z), slice(None))
+
+    def _unstuck(self, obs: Tensor, action: Tensor, dims: slice) -> Tensor:
+        """``action`` (the mean), plus ``unstick_noise`` learned standard deviations of noise in the rows
+        whose newest frame repeats the one before: a frozen game the mean alone would never leave."""
+        scale = self.config.unstick_noise
+        if not scale:
+            return action
+        s = self.config.state_dim
+        frozen = (obs[:, -s:] == obs[:, -2 * s : -s]).all(dim=1, keepdim=True)
+        noise = torch.randn(action.shape, generator=self._unstick_generator).to(action)
+        return action + frozen * scale * self.model.log_std[dims].exp() * noise
 
     def fix_codes(self, z: Tensor) -> None:
         """Act for these (B, d) codes in ``z_mode="prior"`` until ``reset()``, instead of drawing them (a
