@@ -110,8 +110,8 @@ class CogailConfig(PreTrainedConfig):
             raise ValueError(f"`z_mode` must be one of {Z_MODES}, got {self.z_mode!r}.")
         if self.unstick_noise < 0 or (self.unstick_noise and self.history < 2):
             raise ValueError(
-                f"`unstick_noise` must be >= 0 and needs `history` >= 2 (it compares the last two frames); got "
-                f"unstick_noise={self.unstick_noise}, history={self.history}."
+                f"`unstick_noise` must be >= 0 and needs `history` >= 2 (it compares the last two frames); "
+                f"got unstick_noise={self.unstick_noise}, history={self.history}."
             )
         if self.bc_code not in BC_CODES:
             raise ValueError(f"`bc_code` must be one of {BC_CODES}, got {self.bc_code!r}.")
