@@ -26,7 +26,9 @@ from cogail_lerobot.viz import rollout as viz_rollout
 
 @pytest.fixture(scope="module")
 def policy():
-    return load_policy(SHIPPED_CHECKPOINT)
+    policy = load_policy(SHIPPED_CHECKPOINT)
+    policy.config.unstick_noise = 0.0  # the loops were pinned acting on the mean alone
+    return policy
 
 
 def test_partner_protocol_episodes_are_pinned(policy):

@@ -178,6 +178,7 @@ def test_the_played_robot_acts_as_its_policy_does_and_shows_its_code():
     state = np.array([0.3, 0.2, 0.5, 0.7, 0.1, 0.7, 0.8, 0.2, 0.0, 0.0], np.float32)
     for human in ([0.5, 0.0], [0.5, 0.5], [0.0, 0.5]):
         human = np.array(human, np.float32)
+        state[:2] += human / 10  # the human moves, so the game never freezes (no unstick noise)
         mine = robot.act(state, human, human[None])
         batch = {
             "observation.state": torch.from_numpy(state)[None],
