@@ -16,7 +16,7 @@ from cogail_lerobot.data.schema import ROLE_LABEL, STRATEGY_LABEL
 from cogail_lerobot.data.writer import open_dataset
 from cogail_lerobot.policies import OBS_HUMAN_ACTION, CogailAlpha1Config, CogailConfig
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
-from cogail_lerobot.policies.cogail_alpha1.modeling_cogail_alpha1 import CogailAlpha1Policy
+from cogail_lerobot.policies.cogail_alpha1.modeling_cogail_alpha1 import CogailAlpha1Policy, strategy_anchors
 
 PAD = OBS_STATE + "_is_pad"
 
@@ -107,6 +107,46 @@ def test_classifier_gradient_shapes_psi():
     loss, info = off.forward(window_batch())
     loss.backward()
     assert off.model.psi.net[0].weight.grad is None and "classifier_loss" not in info
+
+
+def test_anchor_classifier_has_no_weights_and_scores_codes_by_their_nearest_anchor():
+    policy = make_policy_here(classifier="anchors", anchor_temperature=0.2)
+    classifier = policy.model.classifier
+    assert not list(classifier.parameters()) and "model.classifier.anchors" not in policy.state_dict()
+    anchors = strategy_anchors(4, 2)
+    assert anchors.abs().max() < 1  # inside ψ's tanh range, one per quadrant
+    assert sorted(map(tuple, anchors.sign().tolist())) == [(-1, -1), (-1, 1), (1, -1), (1, 1)]
+    z = torch.tensor([[0.1, 0.2], [-0.4, -0.3]])
+    expected = -((z[:, None] - anchors[None]) ** 2).sum(-1) / 0.2
+    torch.testing.assert_close(classifier(z), expected)
+    assert classifier(anchors).argmax(dim=1).tolist() == [0, 1, 2, 3]
+
+
+def test_the_anchor_classifier_pulls_each_strategys_codes_towards_its_anchor():
+    policy = make_policy_here(classifier="anchors", lambda_a=0.0, bc_weight=0.0)
+    optimizer = torch.optim.Adam(policy.model.psi.parameters(), lr=1e-2)
+    batch = window_batch(batch_size=32)
+    obs, actions, labels = policy.history_from_batch(batch), batch[ACTION], batch[STRATEGY_LABEL]
+
+    def distance() -> float:
+        codes = policy.model.psi(obs, actions[:, :2])
+        return (codes - strategy_anchors(4, 2)[labels]).norm(dim=1).mean().item()
+
+    before = distance()
+    for _ in range(100):
+        optimizer.zero_grad()
+        policy.offline_losses(obs, actions, labels)[0].backward()
+        optimizer.step()
+    assert distance() < before / 2
+
+
+@pytest.mark.parametrize(
+    "fields",
+    [{"classifier": "linear"}, {"classifier": "anchors", "latent_dim": 1}, {"anchor_temperature": 0}],
+)
+def test_config_rejects_a_bad_classifier(fields):
+    with pytest.raises(ValueError, match="classifier"):
+        CogailAlpha1Config(device="cpu", **({"classifier": "anchors"} | fields))
 
 
 def test_negative_lambda_classifier_subtracts_the_cross_entropy():

@@ -7,7 +7,10 @@ codes that separate the strategies. The labels come from the dataset only: no ne
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+import torch
 import torch.nn.functional as F  # noqa: N812
 from torch import Tensor, nn
 
@@ -100,10 +103,39 @@ def _check_strategy_labels(dataset_meta, n_strategies: int) -> None:
         )
 
 
+ANCHOR_RADIUS = 0.7
+"""Radius of the anchors' circle: for 4 strategies in 2 dimensions they sit at (±0.49, ±0.49), the centres
+of z's four quadrants, well inside ψ's tanh range."""
+
+
+def strategy_anchors(n_strategies: int, latent_dim: int) -> torch.Tensor:
+    """(n_strategies, latent_dim) anchors evenly spaced on a circle in the first two dimensions."""
+    angles = 2 * math.pi * (torch.arange(n_strategies) + 0.5) / n_strategies
+    anchors = torch.zeros(n_strategies, latent_dim)
+    anchors[:, 0], anchors[:, 1] = ANCHOR_RADIUS * angles.cos(), ANCHOR_RADIUS * angles.sin()
+    return anchors
+
+
+class AnchorClassifier(nn.Module):
+    """φ without weights: logits -‖z - c_k‖² / temperature for fixed anchors c_k."""
+
+    def __init__(self, anchors: torch.Tensor, temperature: float):
+        super().__init__()
+        self.register_buffer("anchors", anchors, persistent=False)  # rebuilt from the config
+        self.temperature = temperature
+
+    def forward(self, z: Tensor) -> Tensor:
+        return -(z.unsqueeze(1) - self.anchors).square().sum(dim=-1) / self.temperature
+
+
 class CogailAlpha1Model(CogailModel):
-    """Co-GAIL's networks plus φ: latent_dim -> h -> h -> n_strategies logits (ReLU)."""
+    """Co-GAIL's networks plus φ: an MLP latent_dim -> h -> h -> n_strategies (ReLU), or fixed anchors."""
 
     def __init__(self, config: CogailAlpha1Config):
         super().__init__(config)
-        hidden = (config.classifier_hidden, config.classifier_hidden)
-        self.classifier = ConcatMLP(config.latent_dim, hidden, config.n_strategies, nn.ReLU)
+        if config.classifier == "anchors":
+            anchors = strategy_anchors(config.n_strategies, config.latent_dim)
+            self.classifier = AnchorClassifier(anchors, config.anchor_temperature)
+        else:
+            hidden = (config.classifier_hidden, config.classifier_hidden)
+            self.classifier = ConcatMLP(config.latent_dim, hidden, config.n_strategies, nn.ReLU)
