@@ -8,6 +8,8 @@ and kept per step for the rerun recording.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
@@ -15,19 +17,23 @@ from cogail_lerobot.policies.cogail_role_switch.modeling_cogail_role_switch impo
 from cogail_lerobot.rollouts.seats import PolicySeat
 from cogail_lerobot.viz.rollout import check_policy
 
-ROLE_NAMES = ("human first", "robot first")
-"""Fetch-Quest's roles: who fetches a diamond first."""
+if TYPE_CHECKING:
+    from cogail_lerobot.envs.simulators import Simulator
+
+ROLE_NAMES = {"fetch_quest": ("human first", "robot first"), "handover": ("human gives", "robot gives")}
+"""Each game's roles: who fetches a diamond first, who hands the hammer over."""
 
 
 class PolicyRobot:
-    """A co-policy or a role switch playing the robot (agent 1) with a person as the human: the episode
-    engine's ``PolicySeat`` for one episode, stepped by the window's ticks."""
+    """A co-policy or a role switch playing the robot (agent 1) of ``env`` with a person as the human:
+    the episode engine's ``PolicySeat`` for one episode, stepped by the window's ticks."""
 
-    def __init__(self, policy: CogailPolicy | CogailRoleSwitchPolicy, where: str):
-        self.seat = PolicySeat(check_policy(policy, where, "fetch_quest"))
+    def __init__(self, policy: CogailPolicy | CogailRoleSwitchPolicy, where: str, env: str = "fetch_quest"):
+        self.seat = PolicySeat(check_policy(policy, where, env))
         self.title = f"{policy.name} policy"
+        self.role_names = ROLE_NAMES[env]
 
-    def reset(self) -> None:
+    def reset(self, strategy: int, sim: Simulator) -> None:
         self.seat.start(np.zeros((1, 0), np.float32))
 
     def act(self, state: np.ndarray, human: np.ndarray, moves: np.ndarray) -> np.ndarray:
@@ -38,7 +44,7 @@ class PolicyRobot:
         last = self.trace()
         if "acting_role" in last:
             role = int(last["acting_role"])
-            return f"acts as {ROLE_NAMES[role]} (p {float(last['role_probabilities'][role]):.2f})"
+            return f"acts as {self.role_names[role]} (p {float(last['role_probabilities'][role]):.2f})"
         if last.get("z") is not None and last["z"].size:
             return "z = (" + ", ".join(f"{v:+.2f}" for v in last["z"]) + ")"
         return ""

@@ -173,7 +173,7 @@ def test_the_played_robot_acts_as_its_policy_does_and_shows_its_code():
     robot = PolicyRobot(load_policy(SHIPPED), "shipped")
     reference = load_policy(SHIPPED)
     reference.config.z_mode = "infer"
-    robot.reset()
+    robot.reset(0, None)
     reference.reset()
     state = np.array([0.3, 0.2, 0.5, 0.7, 0.1, 0.7, 0.8, 0.2, 0.0, 0.0], np.float32)
     for human in ([0.5, 0.0], [0.5, 0.5], [0.0, 0.5]):

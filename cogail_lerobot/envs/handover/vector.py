@@ -57,6 +57,7 @@ class HandoverVectorSim:
         context: multiprocessing start method of the workers (default: see ``worker_context``).
         in_process: step the envs one after the other in this process instead (gymnasium's
             ``SyncVectorEnv``, whose ``envs`` are then at hand): for code that must read the simulations.
+        render_mode: the envs' ``render_mode`` (``"rgb_array"``: each env's ``render()`` draws its camera).
     """
 
     def __init__(
@@ -69,6 +70,7 @@ class HandoverVectorSim:
         seed: int | None = None,
         context: str | None = None,
         in_process: bool = False,
+        render_mode: str | None = None,
     ):
         if context is None and not in_process:
             worker_context(HandoverEnv.__module__)
@@ -82,7 +84,7 @@ class HandoverVectorSim:
         per_env = _per_env(roles, num_envs)
         for role in per_env:
             HandoverEnv.check_role_setting(role)
-        make = [partial(_make_env, role, max_steps, hold_steps, hard_reset) for role in per_env]
+        make = [partial(_make_env, role, max_steps, hold_steps, hard_reset, render_mode) for role in per_env]
         if in_process:
             self.envs = SyncVectorEnv(make, autoreset_mode=AutoresetMode.SAME_STEP)
         else:
@@ -189,5 +191,8 @@ def _per_env(roles: RoleSetting, num_envs: int) -> list[int | None]:
     return roles
 
 
-def _make_env(role: int | None, max_steps: int, hold_steps: int, hard_reset: bool) -> TimeLimit:
-    return TimeLimit(HandoverEnv(role=role, hold_steps=hold_steps, hard_reset=hard_reset), max_steps)
+def _make_env(
+    role: int | None, max_steps: int, hold_steps: int, hard_reset: bool, render_mode: str | None
+) -> TimeLimit:
+    env = HandoverEnv(role=role, render_mode=render_mode, hold_steps=hold_steps, hard_reset=hard_reset)
+    return TimeLimit(env, max_steps)
