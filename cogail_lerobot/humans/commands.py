@@ -192,10 +192,16 @@ def play(argv: list[str]) -> int:
             print(f"wrote {path} (open it with `rerun {args.rrd}`)")
 
     if args.env == "handover":
-        from cogail_lerobot.humans.handover_session import BOARD_SIZE, HandoverSession
+        from cogail_lerobot.humans.handover_session import BOARD_SIZE, HandoverSession, open_scene
+
+        try:
+            scene = open_scene(args.role, args.max_steps, args.seed)
+        except RuntimeError as error:  # no OpenGL to draw the camera with; the message says what to set
+            print(f"cogail play: {error}", file=sys.stderr)
+            return 2
 
         def session(window):
-            return HandoverSession(window, controls, robot, config, role=args.role, seed=args.seed)
+            return HandoverSession(window, controls, robot, config, sim=scene)
 
         return _run_session("cogail play", f"you and {robot.title}", session, save, BOARD_SIZE)
     from cogail_lerobot.humans.session import Session

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cogail_lerobot.envs.handover import FPS
+from cogail_lerobot.envs.handover import FPS, MAX_STEPS
 from cogail_lerobot.envs.handover.env import RENDER_SIZE, TASK_DESCRIPTION
 from cogail_lerobot.envs.handover.state import AGENT_COLUMNS, AGENT_DIM
 from cogail_lerobot.envs.handover.vector import HandoverStepResult, HandoverVectorSim
@@ -30,6 +30,24 @@ BOARD_SIZE = (RENDER_SIZE[1], RENDER_SIZE[0])
 """(width, height) of the camera frame the window shows."""
 _GRASP = AGENT_COLUMNS.index("grasp")
 _OPENING = AGENT_COLUMNS.index("gripper_opening")
+
+
+def open_scene(
+    role: int | None = None, max_steps: int = MAX_STEPS, seed: int | None = None
+) -> HandoverVectorSim:
+    """The one-episode simulator of a session; ``role`` is who gives (0 the human, 1 the robot, None
+    drawn per episode), ``seed`` seeds the first scene. Its camera draws a first frame now, so that a
+    missing OpenGL backend is refused before any window opens."""
+    sim = HandoverVectorSim(
+        1,
+        roles=role,
+        max_steps=max_steps,
+        seed=seed,
+        in_process=True,
+        render_mode="rgb_array",
+    )
+    sim.envs.envs[0].render()
+    return sim
 
 
 def describe_strategy(strategy: int) -> str:
@@ -75,8 +93,8 @@ class PlayedHandover(PlayedEpisode):
 
 
 class HandoverSession(Session):
-    """``Session`` in the handover. Args as ``Session``'s, plus ``role`` (who gives: 0 the human, 1 the
-    robot, None drawn per episode) and ``seed`` (of the first scene)."""
+    """``Session`` in the handover scene ``sim`` (from ``open_scene``; default: an ``open_scene()`` of the
+    config's episode cap); the other args are ``Session``'s."""
 
     game_fps = FPS
     num_strategies = NUM_STRATEGIES
@@ -90,24 +108,16 @@ class HandoverSession(Session):
         teammate: Teammate,
         config: SessionConfig,
         events: Callable[[], list[pygame.event.Event]] | None = None,
-        role: int | None = None,
-        seed: int | None = None,
+        sim: HandoverVectorSim | None = None,
     ):
-        self.role, self.seed = role, seed
+        self._scene = open_scene(max_steps=config.max_steps) if sim is None else sim
         self._frame: pygame.Surface | None = None
         super().__init__(window, controls, teammate, config, events)
         self._giver = int(self.sim.roles[0])
         controls.attach(self.sim.envs.envs[0].unwrapped.sim)
 
     def _make_sim(self) -> HandoverVectorSim:
-        return HandoverVectorSim(
-            1,
-            roles=self.role,
-            max_steps=self.config.max_steps,
-            seed=self.seed,
-            in_process=True,
-            render_mode="rgb_array",
-        )
+        return self._scene
 
     def _reset_scene(self) -> np.ndarray:
         state = self.sim.reset()[0]
@@ -138,7 +148,7 @@ class HandoverSession(Session):
         agents = np.asarray(state).reshape(2, AGENT_DIM)
         holds = ["holds the hammer" if a[_GRASP] > 0.5 else "holds nothing" for a in agents]
         you = "give" if self._giver == 0 else "receive"
-        if self._phase == "choose" and self.role is None:
+        if self._phase == "choose" and self.sim.envs.envs[0].unwrapped.role_setting is None:
             you = "give or receive (drawn at the start)"
         opening = agents[0, _OPENING]
         return [

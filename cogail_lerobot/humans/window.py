@@ -51,6 +51,9 @@ class GameWindow:
     def __init__(self, title: str, board_size: tuple[int, int] = BOARD_SIZE):
         fix = "Run this on a desktop, under a virtual display (`xvfb-run cogail ...`), or with "
         fix += "SDL_VIDEODRIVER=dummy to play headless."
+        # SDL would present the window through an OpenGL context of its own, current in this thread, where
+        # robosuite's camera renders too: each would draw into the other's (a black window on X).
+        os.environ.setdefault("SDL_FRAMEBUFFER_ACCELERATION", "0")
         try:
             pygame.display.init()
             self.surface = pygame.display.set_mode((board_size[0], board_size[1] + PANEL_PX))

@@ -19,7 +19,7 @@ from cogail_lerobot.data.writer import load_metadata
 from cogail_lerobot.envs.handover.state import ACTION_DIM, AGENT_COLUMNS, STATE_DIM, STATE_NAMES
 from cogail_lerobot.humans import commands, handover_session
 from cogail_lerobot.humans.arm_keyboard import ArmKeyboard
-from cogail_lerobot.humans.handover_session import BOARD_SIZE, HandoverSession
+from cogail_lerobot.humans.handover_session import BOARD_SIZE, HandoverSession, open_scene
 from cogail_lerobot.humans.scripted_robot import ScriptedHandoverRobot
 from cogail_lerobot.humans.session import SessionConfig
 from cogail_lerobot.humans.window import GameWindow
@@ -56,7 +56,9 @@ def test_the_keys_move_the_human_hand_as_robosuite_maps_them_and_space_closes_it
         + [(press("return"), [])]
     )
     config = SessionConfig(fps=None, max_steps=20, keep_failures=True)
-    session = HandoverSession(window, ArmKeyboard(), ScriptedHandoverRobot(), config, ticks, role=0, seed=1)
+    session = HandoverSession(
+        window, ArmKeyboard(), ScriptedHandoverRobot(), config, ticks, sim=open_scene(0, 20, seed=1)
+    )
     (played,) = session.run()
     session.close()
     assert arm_keys.live[-1].stopped  # the listener ends with the session
@@ -83,7 +85,9 @@ def test_q_restarts_the_episode_and_the_device_starts_over(window, arm_keys):
         + [(press("return"), []), ([key("escape")], [])]
     )
     config = SessionConfig(fps=None, max_steps=3, keep_failures=True)
-    session = HandoverSession(window, ArmKeyboard(), ScriptedHandoverRobot(), config, ticks, role=1, seed=2)
+    session = HandoverSession(
+        window, ArmKeyboard(), ScriptedHandoverRobot(), config, ticks, sim=open_scene(1, 3, seed=2)
+    )
     (played,) = session.run()
     session.close()
     # The restarted episode is three still steps with an open hand: nothing of the first survives.

@@ -1,0 +1,86 @@
+"""Run `cogail play --env handover` in a real X window and drive the human arm with xdotool key strokes.
+
+Started by the slow handover window test with DISPLAY set to an Xvfb server: the command runs here in
+the main thread as a person would start it, while a second thread watches its session and types.
+Every episode starts with strategy ``STRATEGY``'s digit; its first steps press the up arrow (the hand
+goes away from the camera), then ";" (up), then Space (the hand closes), one key stroke a step, and the
+rest of the episode the arm holds still. Each review is answered with Return; after ``EPISODES``
+episodes Esc ends the session. At step ``XVFB_SHOT_STEP`` of the first episode the whole X window is
+saved with ``xwd`` to XWD_FILE and F12 takes the command's own screenshot.
+
+    python tests/humans/xvfb_handover_session.py XWD_FILE EPISODES -- COMMAND FLAGS...
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from xvfb_session import window_id, xdotool  # noqa: E402
+
+from cogail_lerobot.humans import commands, handover_session  # noqa: E402
+
+STRATEGY = 2
+ARM_KEYS = ["Up"] * 4 + ["semicolon"] * 3 + ["space"]
+"""The key stroke of each of the first steps; X key names."""
+SHOT_STEP = int(os.environ.get("XVFB_SHOT_STEP", "12"))
+live: list[handover_session.HandoverSession] = []
+
+
+class Watched(handover_session.HandoverSession):
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        live.append(self)
+
+
+def type_keys(episodes: int, xwd: Path) -> None:
+    wid = window_id("cogail ")
+    xdotool("windowfocus", "--sync", wid)
+    seen, shot, played = None, False, 0
+    while True:
+        current = live[-1] if live else None
+        tick = (
+            None
+            if current is None
+            else (current.phase, len(current.kept), len(getattr(current, "_actions", [])))
+        )
+        if current is None or tick == seen:
+            time.sleep(0.005)
+            continue
+        seen = tick
+        if current.phase == "choose":
+            if played == episodes:
+                xdotool("key", "Escape")
+                return
+            played += 1
+            xdotool("key", str(STRATEGY))
+        elif current.phase == "review":
+            xdotool("key", "Return")
+        else:
+            step = tick[2]
+            if step < len(ARM_KEYS):
+                xdotool("key", ARM_KEYS[step])
+            if not shot and step >= SHOT_STEP:
+                shot = True
+                subprocess.run(["xwd", "-id", wid, "-out", str(xwd)], check=True)
+                xdotool("key", "F12")
+
+
+def main() -> int:
+    xwd, episodes, rest = Path(sys.argv[1]), int(sys.argv[2]), sys.argv[4:]
+    handover_session.HandoverSession = Watched
+    typist = threading.Thread(target=type_keys, args=(episodes, xwd), daemon=True)
+    typist.start()
+    code = commands.play(rest)
+    typist.join(timeout=5)
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
