@@ -31,9 +31,10 @@ if TYPE_CHECKING:
     from cogail_lerobot.envs.handover.task import HandoverTask
     from cogail_lerobot.humans.window import pygame
 
-KEY_HELP = (
-    "arrows: move in the floor's plane   ; and .: up, down   e/r y/h o/p: turn   Space: open/close the hand"
-)
+KEY_HELP = "arrows: move in the floor's plane, ; and .: up and down, e/r y/h o/p: turn, Space: open or close"
+"""What the arm's keys do, for the command's help."""
+SHORT_KEY_HELP = "arrows ; . e r y h o p Space: your arm"
+"""The same, short enough for the panel."""
 OPEN = -1.0
 """robosuite's gripper command of an open hand."""
 

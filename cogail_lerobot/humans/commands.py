@@ -23,7 +23,10 @@ GAMES = ("fetch_quest", "handover")
 def _add_session_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--episodes", type=int, help="end the session after this many kept episodes")
     parser.add_argument(
-        "--strategy", type=int, choices=range(4), help="play every episode with this strategy (Space starts)"
+        "--strategy",
+        type=int,
+        choices=range(4),
+        help="play every episode with this strategy (Space starts it; Enter in the handover)",
     )
     parser.add_argument(
         "--input", default="keyboard", choices=("keyboard", "joystick"), help="keyboard or game controllers"

@@ -22,7 +22,7 @@ from cogail_lerobot.envs.handover.env import RENDER_SIZE, TASK_DESCRIPTION
 from cogail_lerobot.envs.handover.state import AGENT_COLUMNS, AGENT_DIM
 from cogail_lerobot.envs.handover.vector import HandoverStepResult, HandoverVectorSim
 from cogail_lerobot.experts.handover import NUM_STRATEGIES, STRATEGIES
-from cogail_lerobot.humans.arm_keyboard import ArmKeyboard
+from cogail_lerobot.humans.arm_keyboard import SHORT_KEY_HELP, ArmKeyboard
 from cogail_lerobot.humans.session import PlayedEpisode, Session, SessionConfig, Teammate
 from cogail_lerobot.humans.window import AGENT_COLORS, GameWindow, image_surface, pygame
 
@@ -114,7 +114,12 @@ class HandoverSession(Session):
         self._frame: pygame.Surface | None = None
         super().__init__(window, controls, teammate, config, events)
         self._giver = int(self.sim.roles[0])
-        controls.attach(self.sim.envs.envs[0].unwrapped.sim)
+        controls.attach(self._env.unwrapped.sim)
+
+    @property
+    def _env(self):
+        """The gym env of the session's one episode."""
+        return self.sim.envs.envs[0]
 
     def _make_sim(self) -> HandoverVectorSim:
         return self._scene
@@ -148,18 +153,22 @@ class HandoverSession(Session):
         agents = np.asarray(state).reshape(2, AGENT_DIM)
         holds = ["holds the hammer" if a[_GRASP] > 0.5 else "holds nothing" for a in agents]
         you = "give" if self._giver == 0 else "receive"
-        if self._phase == "choose" and self.sim.envs.envs[0].unwrapped.role_setting is None:
-            you = "give or receive (drawn at the start)"
+        if self._phase == "choose" and self._env.unwrapped.role_setting is None:
+            you = "give or receive (drawn)"
         opening = agents[0, _OPENING]
         return [
             (f"you (the left arm) {you}: your hand {holds[0]}, open {opening:.3f} m", AGENT_COLORS[0]),
             (f"robot ({self.teammate.title}) {holds[1]}   {robot_status}", AGENT_COLORS[1]),
         ]
 
+    def _hint(self) -> str:
+        hint = super()._hint()
+        return f"{SHORT_KEY_HELP}   {hint}" if self._phase == "play" else hint
+
     def _board(self, state: np.ndarray) -> pygame.Surface:
         # Drawn while the scene moves; a still scene keeps its last frame (a frame costs ~0.1 s on a CPU).
         if self._phase == "play" or self._frame is None:
-            self._frame = image_surface(self.sim.envs.envs[0].render())
+            self._frame = image_surface(self._env.render())
         return self._frame
 
     def close(self) -> None:
