@@ -16,7 +16,7 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.utils.constants import ACTION, OBS_STATE, PRETRAINED_MODEL_DIR
 
 from cogail_lerobot.data.writer import load_metadata
-from cogail_lerobot.envs.handover.state import ACTION_DIM, AGENT_COLUMNS, STATE_DIM, STATE_NAMES
+from cogail_lerobot.envs.handover.state import ACTION_DIM, AGENT_COLUMNS, AGENT_DIM, STATE_DIM, STATE_NAMES
 from cogail_lerobot.humans import commands, handover_session
 from cogail_lerobot.humans.arm_keyboard import ArmKeyboard
 from cogail_lerobot.humans.handover_session import BOARD_SIZE, HandoverSession, open_scene
@@ -27,11 +27,12 @@ from cogail_lerobot.policies import CogailConfig
 from cogail_lerobot.policies.cogail.configuration_cogail import OBS_HUMAN_ACTION
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
 
-from .arm_keys import ArmTicks
+from .arm_keys import ArmTicks, FakeListener
 from .drivers import key, press
+from .handover_keybot import HandoverKeyBot
 
 HAND_X, HAND_Y, HAND_Z = (AGENT_COLUMNS.index(f"hand_{axis}") for axis in "xyz")
-OPENING = AGENT_COLUMNS.index("gripper_opening")
+OPENING, GRASP = AGENT_COLUMNS.index("gripper_opening"), AGENT_COLUMNS.index("grasp")
 
 
 @pytest.fixture
@@ -94,6 +95,40 @@ def test_q_restarts_the_episode_and_the_device_starts_over(window, arm_keys):
     np.testing.assert_array_equal(played.actions[:, :6], 0.0)
     np.testing.assert_array_equal(played.actions[:, 6], -1.0)
     assert (played.strategy, played.role) == (2, 1)
+
+
+class KeyBotTicks:
+    """Starts strategy ``strategy``, taps the key bot's strokes on robosuite's device every step and ends
+    the session at the review."""
+
+    def __init__(self, session_of, strategy: int):
+        self.session_of, self.strategy, self.bot = session_of, strategy, HandoverKeyBot()
+
+    def __call__(self) -> list:
+        session = self.session_of()
+        if session.phase == "choose":
+            return press(str(self.strategy))
+        if session.phase == "review":
+            return [key("escape")]
+        for stroke in self.bot.keys(session.state):
+            FakeListener.live[-1].tap(stroke)
+        return []
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_keyboard_player_takes_the_hammer_from_the_scripted_robot(window, arm_keys, seed):
+    config = SessionConfig(fps=None, keep_failures=True)
+    session = None
+    ticks = KeyBotTicks(lambda: session, strategy=seed)
+    session = HandoverSession(
+        window, ArmKeyboard(), ScriptedHandoverRobot(seed), config, ticks, sim=open_scene(1, seed=seed)
+    )
+    session.run()
+    session.close()
+    played = session._last
+    assert played.success and played.role == 1, played.outcome
+    assert played.states[-1, GRASP] == 1 and played.states[-1, AGENT_DIM + GRASP] == 0  # the person has it
 
 
 def _handover_checkpoint(root: Path) -> Path:
