@@ -1,12 +1,11 @@
 """Run `cogail play --env handover` in a real X window and drive the human arm with xdotool key strokes.
 
 Started by the slow handover window test with DISPLAY set to an Xvfb server: the command runs here in
-the main thread as a person would start it, while a second thread watches its session and types.
-Every episode starts with strategy ``STRATEGY``'s digit; its first steps press the up arrow (the hand
-goes away from the camera), then ";" (up), then Space (the hand closes), one key stroke a step, and the
-rest of the episode the arm holds still. Each review is answered with Return; after ``EPISODES``
-episodes Esc ends the session. At step ``XVFB_SHOT_STEP`` of the first episode the whole X window is
-saved with ``xwd`` to XWD_FILE and F12 takes the command's own screenshot.
+the main thread as a person would start it, while a second thread watches its session and types, for
+every step, the strokes ``HandoverKeyBot`` makes (closed loop: the receiver's keys, so the robot should
+give, ``--role 1``). Every episode starts with strategy ``STRATEGY``'s digit and each review is answered
+with Return; after ``EPISODES`` episodes Esc ends the session. At step ``XVFB_SHOT_STEP`` of the first
+episode the whole X window is saved with ``xwd`` to XWD_FILE and F12 takes the command's own screenshot.
 
     python tests/humans/xvfb_handover_session.py XWD_FILE EPISODES -- COMMAND FLAGS...
 """
@@ -22,14 +21,15 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from handover_keybot import HandoverKeyBot  # noqa: E402
 from xvfb_session import window_id, xdotool  # noqa: E402
 
 from cogail_lerobot.humans import commands, handover_session  # noqa: E402
 
 STRATEGY = 2
-ARM_KEYS = ["Up"] * 4 + ["semicolon"] * 3 + ["space"]
-"""The key stroke of each of the first steps; X key names."""
-SHOT_STEP = int(os.environ.get("XVFB_SHOT_STEP", "12"))
+X_KEYS = {"right": "Right", "left": "Left", "up": "Up", "down": "Down", ";": "semicolon", ".": "period"}
+"""X's names of the key bot's keys ("space" is X's name too)."""
+SHOT_STEP = int(os.environ.get("XVFB_SHOT_STEP", "80"))
 live: list[handover_session.HandoverSession] = []
 
 
@@ -42,7 +42,7 @@ class Watched(handover_session.HandoverSession):
 def type_keys(episodes: int, xwd: Path) -> None:
     wid = window_id("cogail ")
     xdotool("windowfocus", "--sync", wid)
-    seen, shot, played = None, False, 0
+    seen, shot, played, bot = None, False, 0, None
     while True:
         current = live[-1] if live else None
         tick = (
@@ -58,15 +58,15 @@ def type_keys(episodes: int, xwd: Path) -> None:
             if played == episodes:
                 xdotool("key", "Escape")
                 return
-            played += 1
+            played, bot = played + 1, HandoverKeyBot()
             xdotool("key", str(STRATEGY))
         elif current.phase == "review":
             xdotool("key", "Return")
         else:
-            step = tick[2]
-            if step < len(ARM_KEYS):
-                xdotool("key", ARM_KEYS[step])
-            if not shot and step >= SHOT_STEP:
+            strokes = [X_KEYS.get(k, k) for k in bot.keys(current.state)]
+            if strokes:
+                xdotool("key", *strokes)
+            if not shot and tick[2] >= SHOT_STEP:
                 shot = True
                 subprocess.run(["xwd", "-id", wid, "-out", str(xwd)], check=True)
                 xdotool("key", "F12")
