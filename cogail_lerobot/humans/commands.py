@@ -11,10 +11,16 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from cogail_lerobot.humans.arm_keyboard import KEY_HELP
 from cogail_lerobot.humans.controls import DEADZONE, DEFAULT_KEY_SPEED, HUMAN_KEYS, ROBOT_KEYS, ControlsError
+
+if TYPE_CHECKING:
+    from cogail_lerobot.humans.session import PlayedEpisode, Session
+    from cogail_lerobot.humans.window import GameWindow
 
 _INTERRUPTED = 130
 GAMES = ("fetch_quest", "handover")
@@ -240,7 +246,13 @@ def _robot(args: argparse.Namespace):
     return PolicyRobot(load_policy(args.policy_path, args.device), str(args.policy_path), args.env)
 
 
-def _run_session(command: str, title: str, make_session, save, board_size=None) -> int:
+def _run_session(
+    command: str,
+    title: str,
+    make_session: Callable[[GameWindow], Session],
+    save: Callable[[list[PlayedEpisode]], None],
+    board_size: tuple[int, int] | None = None,
+) -> int:
     """Open the window (of a ``board_size`` board; default Fetch-Quest's), make the session in it with
     ``make_session(window)``, run it and hand its kept episodes to ``save`` however it ends."""
     from cogail_lerobot.humans.window import BOARD_SIZE, GameWindow, NoDisplayError
