@@ -1,10 +1,12 @@
-"""``cogail reproduce <name> [--budget tiny|small|medium|paper] [--seeds N] [--output_dir DIR] [--jobs J]``.
+"""``cogail reproduce <name> [--budget tiny|small|medium|paper] [--seeds N] [--output_dir DIR] [--jobs J]
+[--backend local|ray [--address ADDR] [--cpus_per_run C]]``.
 
 Runs one of the paper's experiments from its recipe (``eval/<name>.yaml``): builds the dataset once if
 it is missing, trains every (variant, seed) run that has not finished yet with ``cogail train`` (or the
-trainer its policy names, ``reproduce.runs.TRAINERS``) in parallel processes (a killed reproduce
-resumes where it stopped; see ``reproduce.runs``), then draws the figure and writes
-``figure.png``, ``results.json`` and ``report.md`` into the output folder.
+trainer its policy names, ``reproduce.runs.TRAINERS``) in parallel processes, or as Ray Tune trials on a
+local Ray instance or a cluster with ``--backend ray`` (a killed reproduce resumes where it stopped; see
+``reproduce.runs``), then draws the figure and writes ``figure.png``, ``results.json`` and ``report.md``
+into the output folder.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from pathlib import Path
 EXIT_BAD_INPUT = 2
 EXIT_FAILED = 1
 EXIT_INTERRUPTED = 130
+BACKENDS = ("local", "ray")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -44,7 +47,23 @@ def _parser() -> argparse.ArgumentParser:
         help="where the training runs live, shared by experiments (default: OUTPUT/../runs)",
     )
     parser.add_argument(
-        "--jobs", type=int, default=os.cpu_count() or 1, help="runs in parallel (default: cores)"
+        "--jobs",
+        type=int,
+        help="runs in parallel (default: this machine's cores; with ray, as many as the cluster's CPUs hold)",
+    )
+    parser.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="local",
+        help="local: a process pool on this machine (default); ray: one Ray Tune trial per run",
+    )
+    parser.add_argument(
+        "--address",
+        help="ray: the cluster to run on (`ray start --head` prints it; 'auto': the one on this machine); "
+        "default: a local Ray instance for this command",
+    )
+    parser.add_argument(
+        "--cpus_per_run", type=float, default=1.0, help="ray: CPUs each trial reserves (default: 1)"
     )
     parser.add_argument(
         "--dataset.root",
@@ -61,11 +80,12 @@ def main(argv: list[str] | None = None) -> int:
         args = _parser().parse_args(argv)
     except SystemExit as exit_:  # --help, or a usage error argparse has already reported
         return int(exit_.code or 0)
+    from cogail_lerobot.ray_cluster import RayUnavailable
     from cogail_lerobot.reproduce.runs import RunsFailed
 
     try:
         path = reproduce(args)
-    except (ValueError, FileNotFoundError) as error:
+    except (ValueError, FileNotFoundError, RayUnavailable) as error:
         print(f"cogail reproduce: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except RunsFailed as error:
@@ -90,6 +110,12 @@ def reproduce(args: argparse.Namespace) -> Path:
     from cogail_lerobot.reproduce.recipes import load_experiment
     from cogail_lerobot.reproduce.runs import plan_runs, run_all
 
+    if args.backend == "ray":
+        from cogail_lerobot.ray_cluster import import_ray
+
+        import_ray("cogail reproduce --backend ray")  # before anything is built
+    elif args.address is not None:
+        raise ValueError("--address names a Ray cluster; pass it with --backend ray.")
     experiment = load_experiment(args.name)
     if args.budget not in experiment.budgets:
         raise ValueError(
@@ -109,7 +135,12 @@ def reproduce(args: argparse.Namespace) -> Path:
     runs = plan_runs(experiment, budget, seeds, runs_dir, dataset_root, recipe.repo_id)
     variants = len(experiment.variants)
     print(f"{experiment.name}: {variants} variants x {seeds} seeds = {len(runs)} runs in {runs_dir}")
-    run_all(runs, args.jobs)
+    if args.backend == "ray":
+        from cogail_lerobot.reproduce.ray_tune import TUNE_DIR, run_trials
+
+        run_trials(runs, runs_dir / TUNE_DIR, args.address, args.cpus_per_run, args.jobs)
+    else:
+        run_all(runs, (os.cpu_count() or 1) if args.jobs is None else args.jobs)
     figure = KINDS[experiment.kind](experiment, runs, dataset_root)
 
     results = {

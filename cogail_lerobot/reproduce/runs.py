@@ -15,6 +15,9 @@ arguments is refused rather than mixed into a figure it does not belong to.
 A run is ``cogail train`` unless its variant's policy names another trainer (``TRAINERS``): alpha-2's
 role detector alone (``cogail role-detector train``, long-form flags) or the whole role-switch recipe.
 Those two write their model only when complete, so a killed one starts over instead of resuming.
+
+``run_all`` trains the runs in a local process pool; ``reproduce.tune`` makes each a Ray Tune trial
+instead. Both take the runs still to train from ``unfinished`` and launch each with ``Launcher.train``.
 """
 
 from __future__ import annotations
@@ -174,7 +177,7 @@ def plan_runs(
     return runs
 
 
-class _Launcher:
+class Launcher:
     """Runs ``cogail train`` subprocesses and remembers them, so an interrupt can stop exactly those."""
 
     def __init__(self) -> None:
@@ -220,13 +223,12 @@ def run_all(runs: Sequence[Run], jobs: int) -> None:
     """
     if jobs < 1:
         raise ValueError(f"--jobs must be at least 1, got {jobs}.")
-    states = {run.root: run.state() for run in runs}
-    todo = [run for run in runs if states[run.root] != FINISHED]
+    todo = unfinished(runs)
     progress = tqdm(total=len(runs), initial=len(runs) - len(todo), desc="training runs", unit="run")
-    launcher, failed = _Launcher(), []
+    launcher, failed = Launcher(), []
     pool = ThreadPoolExecutor(max_workers=jobs)
     try:
-        futures = {pool.submit(launcher.train, run, states[run.root]): run for run in todo}
+        futures = {pool.submit(launcher.train, run, state): run for run, state in todo}
         for future in as_completed(futures):
             run = futures[future]
             if future.result() != 0:
@@ -241,10 +243,21 @@ def run_all(runs: Sequence[Run], jobs: int) -> None:
     finally:
         pool.shutdown(wait=True)
         progress.close()
+    raise_if_failed(failed, len(runs))
+
+
+def unfinished(runs: Sequence[Run]) -> list[tuple[Run, str]]:
+    """The runs still to train, each with its state (``RESUMABLE`` or ``NEW``): finished ones are skipped."""
+    states = [(run, run.state()) for run in runs]
+    return [(run, state) for run, state in states if state != FINISHED]
+
+
+def raise_if_failed(failed: Sequence[Run], total: int) -> None:
+    """``RunsFailed`` naming the logs of the ``failed`` runs (of ``total``), if there are any."""
     if failed:
         logs = "\n  ".join(str(run.root / LOG_FILE) for run in failed)
         raise RunsFailed(
-            f"{len(failed)} of {len(runs)} runs failed; see\n  {logs}\nRun the same command again to retry "
+            f"{len(failed)} of {total} runs failed; see\n  {logs}\nRun the same command again to retry "
             "them (finished runs are kept)."
         )
 

@@ -1,0 +1,64 @@
+"""Ray, the optional engine that spreads the project's work over a cluster: importing it and joining one.
+
+Nothing else in the package imports Ray, so it stays an extra (``pip install 'lerobot_policy_cogail[ray]'``)
+that only ``cogail reproduce --backend ray`` and ``env.backend=ray`` ask for.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator
+from contextlib import contextmanager
+from types import ModuleType
+
+INSTALL_HINT = "pip install 'lerobot_policy_cogail[ray]' (or: pip install 'ray[tune]>=2.9')"
+
+
+class RayUnavailable(RuntimeError):
+    """Ray is not installed, or the cluster asked for cannot be reached."""
+
+
+def import_ray(feature: str) -> ModuleType:
+    """The ``ray`` module, or ``RayUnavailable`` naming ``feature`` and how to install Ray."""
+    try:
+        import ray
+    except ImportError as error:
+        raise RayUnavailable(f"{feature} needs Ray, which is not installed; {INSTALL_HINT}.") from error
+    return ray
+
+
+def connect(address: str | None, feature: str) -> ModuleType:
+    """Join the Ray cluster at ``address`` (``None``: Ray's own choice, see ``ray.init``; ``"local"``: a
+    new instance on this machine) unless this process already is in one, which is then used as it is.
+
+    The driver's ``PYTHONPATH`` travels to the workers, so a checkout run from its source tree (not
+    installed) runs the same code on every node that shares the checkout's filesystem.
+    """
+    ray = import_ray(feature)
+    if ray.is_initialized():
+        return ray
+    runtime_env = (
+        {"env_vars": {"PYTHONPATH": os.environ["PYTHONPATH"]}} if "PYTHONPATH" in os.environ else None
+    )
+    try:
+        ray.init(address=address, runtime_env=runtime_env, log_to_driver=False)
+    except (ConnectionError, ValueError) as error:
+        raise RayUnavailable(
+            f"{feature} could not join a Ray cluster at {address!r}: {error}\nStart one with `ray start "
+            "--head` and pass the address it prints (host:port), or leave the address out to run on a "
+            "local Ray instance."
+        ) from error
+    return ray
+
+
+@contextmanager
+def session(address: str | None, feature: str) -> Iterator[ModuleType]:
+    """``connect``, and Ray shut down at the end of the block if it was started here."""
+    ray = import_ray(feature)
+    started = not ray.is_initialized()
+    connect(address, feature)
+    try:
+        yield ray
+    finally:
+        if started:
+            ray.shutdown()
