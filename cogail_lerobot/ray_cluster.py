@@ -7,10 +7,14 @@ that only ``cogail reproduce --backend ray`` and ``env.backend=ray`` ask for.
 from __future__ import annotations
 
 import os
+import socket
 from collections.abc import Iterator
 from contextlib import contextmanager
 from types import ModuleType
 
+CONNECT_TIMEOUT_S = 5.0
+"""How long a cluster's host:port may take to answer before it counts as unreachable (Ray itself keeps
+retrying for minutes)."""
 INSTALL_HINT = "pip install 'lerobot_policy_cogail[ray]' (or: pip install 'ray[tune]>=2.9')"
 
 
@@ -37,18 +41,36 @@ def connect(address: str | None, feature: str) -> ModuleType:
     ray = import_ray(feature)
     if ray.is_initialized():
         return ray
-    runtime_env = (
-        {"env_vars": {"PYTHONPATH": os.environ["PYTHONPATH"]}} if "PYTHONPATH" in os.environ else None
-    )
+    check_address(address, feature)
+    path = os.environ.get("PYTHONPATH")
+    runtime_env = {"env_vars": {"PYTHONPATH": path}} if path else None
     try:
         ray.init(address=address, runtime_env=runtime_env, log_to_driver=False)
     except (ConnectionError, ValueError) as error:
-        raise RayUnavailable(
-            f"{feature} could not join a Ray cluster at {address!r}: {error}\nStart one with `ray start "
-            "--head` and pass the address it prints (host:port), or leave the address out to run on a "
-            "local Ray instance."
-        ) from error
+        raise _unreachable(address, feature, error) from error
     return ray
+
+
+def check_address(address: str | None, feature: str) -> None:
+    """``RayUnavailable`` for an address that is not host:port, or that nothing answers at: Ray itself keeps
+    trying for minutes."""
+    if address in (None, "auto", "local"):
+        return
+    host, _, port = address.removeprefix("ray://").rpartition(":")
+    if not host or not port.isdigit():
+        raise RayUnavailable(f"{feature}: {address!r} is not a Ray cluster address; give host:port.")
+    try:
+        socket.create_connection((host, int(port)), timeout=CONNECT_TIMEOUT_S).close()
+    except OSError as error:
+        raise _unreachable(address, feature, error) from error
+
+
+def _unreachable(address: str | None, feature: str, error: Exception) -> RayUnavailable:
+    return RayUnavailable(
+        f"{feature} could not join a Ray cluster at {address!r} ({error}). Start one with `ray start "
+        "--head` and pass the address it prints (host:port), or leave the address out to run on a local "
+        "Ray instance."
+    )
 
 
 @contextmanager

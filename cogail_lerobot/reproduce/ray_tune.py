@@ -53,13 +53,23 @@ def train_trial(config: dict, runs: Sequence[Run]) -> None:
 
 
 class _Progress(tune.Callback):
-    """A progress bar over runs that moves as trials finish, and the runs that failed."""
+    """A progress bar over runs that moves as trials finish, and the runs that failed.
+
+    The bar is made when the trials start: Tune pickles its callbacks with the Tuner, and a bar (with
+    the terminal it writes to) does not pickle."""
 
     def __init__(self, runs: Sequence[Run], done: int, total: int) -> None:
-        self.runs = runs
-        self.bar = tqdm(total=total, initial=done, desc="training runs (ray)", unit="run")
+        self.runs, self.done, self.total = runs, done, total
+        self.bar: tqdm | None = None
         self.ended: set[int] = set()
         self.failed: list[Run] = []
+
+    def setup(self, **info) -> None:
+        self.bar = tqdm(total=self.total, initial=self.done, desc="training runs (ray)", unit="run")
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
 
     def on_trial_complete(self, iteration, trials, trial, **info) -> None:
         self._end(trial, failed=trial.last_result.get(EXIT_CODE) != 0)
@@ -77,8 +87,9 @@ class _Progress(tune.Callback):
         self.ended.add(index)
         if failed:
             self.failed.append(self.runs[index])
-        self.bar.update(1)
-        self.bar.set_postfix(failed=len(self.failed))
+        if self.bar is not None:
+            self.bar.update(1)
+            self.bar.set_postfix(failed=len(self.failed))
 
 
 def run_trials(
@@ -121,7 +132,7 @@ def run_trials(
         try:
             tuner.fit()
         finally:
-            progress.bar.close()
+            progress.close()
     if len(progress.ended) < len(todo):
         raise KeyboardInterrupt
     raise_if_failed(progress.failed, len(runs))

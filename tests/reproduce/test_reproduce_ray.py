@@ -1,0 +1,148 @@
+"""`cogail reproduce --backend ray`: runs as Ray Tune trials on a local 2-CPU Ray instance, skipped when
+finished and resumed when killed, and clear errors when Ray is missing or the cluster unreachable."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from cogail_lerobot.ray_cluster import RayUnavailable, check_address
+from cogail_lerobot.reproduce import commands
+from cogail_lerobot.reproduce.ray_tune import TUNE_DIR
+from cogail_lerobot.reproduce.recipes import load_experiment
+from cogail_lerobot.reproduce.runs import LOG_FILE
+
+
+@pytest.fixture(scope="module")
+def local_ray():
+    """One local Ray instance of 2 CPUs for the module's trials (what CI machines have)."""
+    ray = pytest.importorskip("ray", reason="Ray is an optional extra: pip install -e '.[ray]'")
+    ray.init(num_cpus=2, include_dashboard=False)
+    yield ray
+    ray.shutdown()
+
+
+def _recipe(tmp_path: Path, **train) -> Path:
+    """fig7's recipe cut down to alpha-1 alone, with extra ``cogail train`` settings."""
+    raw = yaml.safe_load(Path(load_experiment("fig7").path).read_text())
+    raw |= {"name": "one", "variants": [{"label": "alpha-1", "policy": "cogail_alpha1", "train": train}]}
+    path = tmp_path / "one.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    return path
+
+
+def _argv(recipe: Path, out: Path) -> list[str]:
+    return [str(recipe), "--budget", "tiny", "--seeds", "1", "--output_dir", str(out), "--backend", "ray"]
+
+
+def _trainer_commands(run_dir: Path) -> list[str]:
+    return [line for line in (run_dir / LOG_FILE).read_text().splitlines() if line.startswith("# ")]
+
+
+def test_each_run_is_a_tune_trial_and_finished_runs_are_skipped(local_ray, tmp_path):
+    recipe, out = _recipe(tmp_path), tmp_path / "out" / "one"
+    assert commands.main(_argv(recipe, out)) == 0
+    results = json.loads((out / "results.json").read_text())
+    (run,) = results["runs"]
+    assert run["status"] == "finished" and results["numbers"]["alpha-1"]["updates"] == [2, 3]
+    assert (out / "figure.png").read_bytes()[:4] == b"\x89PNG" and (out / "report.md").is_file()
+    (experiment,) = (tmp_path / "out" / "runs" / TUNE_DIR).iterdir()  # Tune's record of the one trial
+    assert [p.name for p in experiment.iterdir() if p.is_dir()] == ["cogail_alpha1_seed0"]
+    trained = (Path(run["dir"]) / LOG_FILE).stat().st_mtime_ns
+
+    assert commands.main(_argv(recipe, out)) == 0  # finished: no trial, nothing trained again
+    assert (Path(run["dir"]) / LOG_FILE).stat().st_mtime_ns == trained
+    assert len(list((tmp_path / "out" / "runs" / TUNE_DIR).iterdir())) == 1
+
+
+def _kill_trainer_after_first_checkpoint(checkpoint: Path, output_dir: Path, killed: list[int]) -> None:
+    """Wait for the run's first checkpoint, then SIGKILL its ``cogail train`` process (found by its
+    ``output_dir=`` argument), as a node failure or the OOM killer would."""
+    deadline = time.monotonic() + 300
+    while not checkpoint.is_dir() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    for pid in (int(p) for p in os.listdir("/proc") if p.isdigit()):
+        try:
+            args = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if f"output_dir={output_dir}".encode() in args and b"resume=true" not in args:
+            os.kill(pid, signal.SIGKILL)
+            killed.append(pid)
+
+
+def test_a_trial_killed_mid_run_resumes_from_its_last_checkpoint(local_ray, tmp_path):
+    # 10 updates, a checkpoint every 2: the kill lands between the first checkpoint and the end.
+    recipe, out = _recipe(tmp_path, total_env_steps=4000), tmp_path / "out" / "one"
+    run_dir = tmp_path / "out" / "runs" / "fetch_quest_tiny" / "tiny" / "cogail_alpha1+total_env_steps=4000"
+    run_dir = run_dir / "seed_0"
+    killed: list[int] = []
+    watcher = threading.Thread(
+        target=_kill_trainer_after_first_checkpoint,
+        args=(run_dir / "train" / "checkpoints" / "last" / "pretrained_model", run_dir / "train", killed),
+    )
+    watcher.start()
+    try:
+        assert commands.main(_argv(recipe, out)) == 0
+    finally:
+        watcher.join()
+    assert len(killed) == 1
+    first, second = _trainer_commands(run_dir)
+    assert not first.endswith("resume=true") and second.endswith("resume=true")
+    results = json.loads((out / "results.json").read_text())
+    assert results["runs"][0]["status"] == "finished"
+    assert results["numbers"]["alpha-1"]["updates"][-1] == 10  # trained to the end after the kill
+
+
+def test_without_ray_the_backend_says_how_to_install_it(tmp_path, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` now fails as if it were not installed
+    out = tmp_path / "out" / "one"
+    assert commands.main(_argv(_recipe(tmp_path), out)) == commands.EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert "needs Ray, which is not installed" in err and "pip install 'lerobot_policy_cogail[ray]'" in err
+    assert not out.exists()
+
+
+def test_an_address_without_the_ray_backend_is_refused(tmp_path, capsys):
+    argv = [str(_recipe(tmp_path)), "--budget", "tiny", "--address", "10.0.0.1:6379"]
+    assert commands.main(argv) == commands.EXIT_BAD_INPUT
+    assert "pass it with --backend ray" in capsys.readouterr().err
+
+
+def test_a_malformed_cluster_address_is_named_with_how_to_fix_it():
+    pytest.importorskip("ray", reason="Ray is an optional extra: pip install -e '.[ray]'")
+    # A fresh process: this one may already be in the module's local Ray instance, which is then used.
+    code = "from cogail_lerobot.ray_cluster import connect; connect('head-node', 'cogail reproduce')"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode != 0
+    assert "cogail reproduce: 'head-node' is not a Ray cluster address; give host:port" in done.stderr
+
+
+def test_a_cluster_address_nothing_answers_at_fails_fast(monkeypatch):
+    def refused(address, timeout):
+        raise ConnectionRefusedError(111, "Connection refused")
+
+    monkeypatch.setattr(socket, "create_connection", refused)
+    with pytest.raises(RayUnavailable, match=r"at '10.0.0.9:6379' \(\[Errno 111\].*ray start --head"):
+        check_address("10.0.0.9:6379", "cogail reproduce")
+
+
+@pytest.mark.slow
+def test_fig7_tiny_end_to_end_on_ray(local_ray, tmp_path):
+    out = tmp_path / "fig7"
+    assert commands.main(["fig7", "--budget", "tiny", "--output_dir", str(out), "--backend", "ray"]) == 0
+    results = json.loads((out / "results.json").read_text())
+    assert set(results["numbers"]) == {"Co-GAIL", "alpha-1", "reference"} and len(results["runs"]) == 4
+    assert all(run["status"] == "finished" for run in results["runs"])
+    for label in ("Co-GAIL", "alpha-1"):
+        assert results["numbers"][label]["per_seed"].keys() == {"0", "1"}
