@@ -11,6 +11,7 @@ from lerobot.utils.constants import ACTION, OBS_STATE
 
 from cogail_lerobot.envs.fetch_quest.gym_env import FPS, GYM_ID
 from cogail_lerobot.envs.fetch_quest.layout import ACTION_NAMES, MAX_STEPS, STATE_DIM
+from cogail_lerobot.envs.handover import BACKENDS as HANDOVER_BACKENDS
 from cogail_lerobot.envs.handover import FPS as HANDOVER_FPS
 from cogail_lerobot.envs.handover import GYM_ID as HANDOVER_GYM_ID
 from cogail_lerobot.envs.handover import MAX_STEPS as HANDOVER_MAX_STEPS
@@ -88,6 +89,10 @@ class HandoverEnvConfig(_CogailEnvConfig):
         role: who gives, 0 = the human (arm 0), 1 = the robot (arm 1), or null to draw it per episode.
         hard_reset: rebuild the MuJoCo model at every reset, drawing a new hammer size (~0.4 s a reset).
         render_mode: ``"rgb_array"`` for eval videos (headless: ``MUJOCO_GL=egl``), or ``None``.
+        backend: the trainer's simulator workers: "process" (one process per episode on this machine) or
+            "ray" (one Ray actor per episode, anywhere in a Ray cluster; needs the ``ray`` extra).
+        ray_address: with ``backend=ray``, the cluster to join (default: ``$RAY_ADDRESS``, else the cluster
+            started on this node, else a new local Ray instance).
     """
 
     task: str | None = _HANDOVER_TASK
@@ -95,6 +100,8 @@ class HandoverEnvConfig(_CogailEnvConfig):
     episode_length: int = HANDOVER_MAX_STEPS
     role: int | None = 0
     hard_reset: bool = True
+    backend: str = "process"
+    ray_address: str | None = None
     features: dict[str, PolicyFeature] = field(
         default_factory=lambda: {
             ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(len(HANDOVER_ACTION_NAMES),)),
@@ -108,6 +115,10 @@ class HandoverEnvConfig(_CogailEnvConfig):
         if self.role not in (None, 0, 1):
             raise ValueError(
                 f"role must be 0 (the human gives), 1 (the robot gives) or null, got {self.role!r}."
+            )
+        if self.backend not in HANDOVER_BACKENDS:
+            raise ValueError(
+                f"backend must be one of {HANDOVER_BACKENDS} (the simulator workers), got {self.backend!r}."
             )
 
     @property

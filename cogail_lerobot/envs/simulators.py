@@ -104,7 +104,13 @@ def _handover_sim(
     # A replayed scene needs the hammer its seed draws, which only a hard reset rebuilds.
     hard_reset = cfg.hard_reset or replay
     return HandoverVectorSim(
-        num_envs, roles=cfg.role, max_steps=cfg.episode_length, hard_reset=hard_reset, seed=seed
+        num_envs,
+        roles=cfg.role,
+        max_steps=cfg.episode_length,
+        hard_reset=hard_reset,
+        seed=seed,
+        backend=cfg.backend,
+        ray_address=cfg.ray_address,
     )
 
 

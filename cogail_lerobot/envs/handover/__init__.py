@@ -11,6 +11,8 @@ FPS = 20
 """Control rate of the arms (robosuite's default), and so the dataset and video rate."""
 MAX_STEPS = 300
 """Default episode cap: 15 s at 20 Hz."""
+BACKENDS = ("process", "ray")
+"""What the simulator workers of a batch can be (``HandoverVectorSim(backend=...)``, ``env.backend``)."""
 
 
 def register_gym_env() -> None:

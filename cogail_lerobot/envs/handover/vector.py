@@ -1,7 +1,8 @@
 """Batched handover rollouts across processes, with the interface of the 2D simulator ``FetchQuestSim``.
 
 MuJoCo steps one scene at a time, ~20 ms of it in robosuite's Python controller, so the batch is spread
-over processes with gymnasium's ``AsyncVectorEnv``: one env per process, one process per core. Finished
+over processes with gymnasium's ``AsyncVectorEnv``: one env per process, one process per core (or, with
+``backend="ray"``, over Ray actors on the cores of a cluster's nodes: ``actors.ActorVectorEnv``). Finished
 episodes reset themselves inside ``step`` (gymnasium's same-step autoreset), as ``FetchQuestSim``'s do,
 and the GAIL trainer can drive either simulator; ``StateHistory`` of the 2D simulator keeps the K-frame
 histories of these states as well.
@@ -20,7 +21,7 @@ from gymnasium.vector import AsyncVectorEnv, AutoresetMode, SyncVectorEnv
 from gymnasium.wrappers import TimeLimit
 
 from cogail_lerobot.envs.fetch_quest.simulator import StepResult
-from cogail_lerobot.envs.handover import MAX_STEPS
+from cogail_lerobot.envs.handover import BACKENDS, MAX_STEPS
 from cogail_lerobot.envs.handover.env import HandoverEnv
 from cogail_lerobot.envs.handover.state import ACTION_DIM, STATE_DIM
 from cogail_lerobot.envs.handover.task import HOLD_STEPS
@@ -57,6 +58,10 @@ class HandoverVectorSim:
         context: multiprocessing start method of the workers (default: see ``worker_context``).
         in_process: step the envs one after the other in this process instead (gymnasium's
             ``SyncVectorEnv``, whose ``envs`` are then at hand): for code that must read the simulations.
+        backend: what the workers are: "process" (this machine's processes) or "ray" (Ray actors of one
+            CPU each, on any node of the cluster; the same episodes for the same seeds).
+        ray_address: with "ray", the cluster to join when this process is in none yet (default: Ray's own
+            choice, see ``ray.init``: ``$RAY_ADDRESS``, the cluster started on this node, else a new one).
     """
 
     def __init__(
@@ -69,8 +74,16 @@ class HandoverVectorSim:
         seed: int | None = None,
         context: str | None = None,
         in_process: bool = False,
+        backend: str = "process",
+        ray_address: str | None = None,
     ):
-        if context is None and not in_process:
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}.")
+        if in_process and backend != "process":
+            raise ValueError(
+                f"in_process=True steps the envs in this process; it takes no {backend} workers."
+            )
+        if context is None and not in_process and backend == "process":
             worker_context(HandoverEnv.__module__)
             context = "forkserver"
         num_envs = (os.cpu_count() or 1) if num_envs is None else num_envs
@@ -85,6 +98,10 @@ class HandoverVectorSim:
         make = [partial(_make_env, role, max_steps, hold_steps, hard_reset) for role in per_env]
         if in_process:
             self.envs = SyncVectorEnv(make, autoreset_mode=AutoresetMode.SAME_STEP)
+        elif backend == "ray":
+            from cogail_lerobot.envs.handover.actors import ActorVectorEnv
+
+            self.envs = ActorVectorEnv(make, ray_address)
         else:
             self.envs = AsyncVectorEnv(make, autoreset_mode=AutoresetMode.SAME_STEP, context=context)
         self.roles = np.zeros(num_envs, dtype=np.int64)
