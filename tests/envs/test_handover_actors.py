@@ -43,9 +43,7 @@ def test_ray_actors_run_the_same_episodes_as_worker_processes(local_ray):
     # Hard resets (the trainer's default): a soft reset keeps the hammer of each env's first model, which
     # is drawn before any seed arrives, so only hard resets are a function of the seeds on any backend.
     for backend in ("process", "ray"):
-        with HandoverVectorSim(
-            num_envs=2, roles=[0, 1], max_steps=MAX_STEPS, seed=3, backend=backend
-        ) as sim:
+        with HandoverVectorSim(num_envs=2, roles=[0, 1], max_steps=MAX_STEPS, seed=3, backend=backend) as sim:
             runs[backend] = _episodes(sim, actions)
     assert len(runs["ray"]) == len(runs["process"]) == 16
     for t, (process, ray) in enumerate(zip(runs["process"], runs["ray"], strict=True)):
