@@ -15,6 +15,8 @@ from types import ModuleType
 CONNECT_TIMEOUT_S = 5.0
 """How long a cluster's host:port may take to answer before it counts as unreachable (Ray itself keeps
 retrying for minutes)."""
+SUBREAPER = "kill_child_processes_on_worker_exit_with_raylet_subreaper"
+"""Ray's setting that ends the processes a worker started when the worker ends, however it ends."""
 INSTALL_HINT = "pip install 'lerobot_policy_cogail[ray]' (or: pip install 'ray[tune]>=2.9')"
 
 
@@ -44,8 +46,12 @@ def connect(address: str | None, feature: str) -> ModuleType:
     check_address(address, feature)
     path = os.environ.get("PYTHONPATH")
     runtime_env = {"env_vars": {"PYTHONPATH": path}} if path else None
+    # A new instance's raylet reaps what its workers started (the trainers of `cogail reproduce`), so a
+    # trial stopped or killed never leaves its subprocess running; `ray start` takes the same flag as
+    # RAY_kill_child_processes_on_worker_exit_with_raylet_subreaper=true.
+    system_config = {SUBREAPER: True} if address == "local" else None
     try:
-        ray.init(address=address, runtime_env=runtime_env, log_to_driver=False)
+        ray.init(address=address, runtime_env=runtime_env, log_to_driver=False, _system_config=system_config)
     except (ConnectionError, ValueError) as error:
         raise _unreachable(address, feature, error) from error
     return ray
