@@ -53,7 +53,7 @@ class EnvWorker:
 
 
 class ActorVectorEnv(VectorEnv):
-    """``env_fns`` each built and stepped in its own Ray actor of one CPU, anywhere in the cluster.
+    """``env_fns`` each built and stepped in its own Ray actor, spread over the cluster's nodes.
 
     Args:
         env_fns: functions that build the envs (pickled to the actors).
@@ -63,7 +63,10 @@ class ActorVectorEnv(VectorEnv):
 
     def __init__(self, env_fns: Sequence[Callable[[], gym.Env]], address: str | None = None) -> None:
         self._ray = connect(address, "env.backend=ray")
-        actor = self._ray.remote(num_cpus=1)(EnvWorker)
+        # Ray's default actor resources: a CPU to be placed, none held once running, so the trainer's
+        # self-play workers and its replay workers (open at the same time) never wait on each other.
+        # SPREAD places them over the nodes rather than filling the driver's first.
+        actor = self._ray.remote(EnvWorker).options(scheduling_strategy="SPREAD")
         self.workers = [actor.remote(make) for make in env_fns]
         self.num_envs = len(self.workers)
         self.metadata = {"autoreset_mode": AutoresetMode.SAME_STEP}

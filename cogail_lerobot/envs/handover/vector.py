@@ -58,8 +58,8 @@ class HandoverVectorSim:
         context: multiprocessing start method of the workers (default: see ``worker_context``).
         in_process: step the envs one after the other in this process instead (gymnasium's
             ``SyncVectorEnv``, whose ``envs`` are then at hand): for code that must read the simulations.
-        backend: what the workers are: "process" (this machine's processes) or "ray" (Ray actors of one
-            CPU each, on any node of the cluster; the same episodes for the same seeds).
+        backend: what the workers are: "process" (this machine's processes) or "ray" (Ray actors spread
+            over the nodes of the cluster; the same episodes for the same seeds).
         ray_address: with "ray", the cluster to join when this process is in none yet (default: Ray's own
             choice, see ``ray.init``: ``$RAY_ADDRESS``, the cluster started on this node, else a new one).
     """
