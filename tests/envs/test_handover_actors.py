@@ -61,3 +61,16 @@ def test_unknown_backends_are_refused():
         HandoverVectorSim(num_envs=1, backend="threads")
     with pytest.raises(ValueError, match="in_process=True"):
         HandoverVectorSim(num_envs=1, backend="ray", in_process=True)
+
+
+@pytest.mark.slow
+def test_a_handover_run_trains_and_replays_on_ray_actors(local_ray, handover_tiny_root, tmp_path):
+    # Self-play and replay workers are open together: on 2 CPUs, actors that held one each would wait.
+    from cogail_lerobot.gail import commands
+    from cogail_lerobot.gail.curves import read_metrics
+
+    out = tmp_path / "run"
+    args = ["policy=cogail", "env=handover", "budget=tiny", f"dataset.root={handover_tiny_root}"]
+    assert commands.main([*args, f"output_dir={out}", "env.backend=ray"]) == 0
+    rows = read_metrics(out / "metrics.jsonl")
+    assert [r["update"] for r in rows] == [1, 2] and "replay_success" in rows[1]
