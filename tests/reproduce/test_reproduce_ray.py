@@ -65,27 +65,42 @@ def test_each_run_is_a_tune_trial_and_finished_runs_are_skipped(local_ray, tmp_p
     assert len(list((tmp_path / "out" / "runs" / TUNE_DIR).iterdir())) == 1
 
 
-def _kill_trainer_after_first_checkpoint(checkpoint: Path, output_dir: Path, killed: list[int]) -> None:
-    """Wait for the run's first checkpoint, then SIGKILL its ``cogail train`` process (found by its
-    ``output_dir=`` argument), as a node failure or the OOM killer would."""
-    deadline = time.monotonic() + 300
-    while not checkpoint.is_dir() and time.monotonic() < deadline:
-        time.sleep(0.05)
+def _trainers(output_dir: Path) -> list[int]:
+    """The ``cogail train`` processes writing to ``output_dir`` (found by that argument)."""
+    found = []
     for pid in (int(p) for p in os.listdir("/proc") if p.isdigit()):
         try:
             args = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
         except OSError:
             continue
-        if f"output_dir={output_dir}".encode() in args and b"resume=true" not in args:
-            os.kill(pid, signal.SIGKILL)
-            killed.append(pid)
+        if f"output_dir={output_dir}".encode() in args:
+            found.append(pid)
+    return found
+
+
+def _wait_for(path: Path, timeout: float = 300) -> None:
+    deadline = time.monotonic() + timeout
+    while not path.is_dir() and time.monotonic() < deadline:
+        time.sleep(0.05)
+
+
+def _kill_trainer_after_first_checkpoint(checkpoint: Path, output_dir: Path, killed: list[int]) -> None:
+    """Wait for the run's first checkpoint, then SIGKILL its trainer, as a node failure or the OOM killer
+    would."""
+    _wait_for(checkpoint)
+    for pid in _trainers(output_dir):
+        os.kill(pid, signal.SIGKILL)
+        killed.append(pid)
+
+
+def _run_dir(tmp_path: Path, settings: str) -> Path:
+    return tmp_path / "out" / "runs" / "fetch_quest_tiny" / "tiny" / f"cogail_alpha1+{settings}" / "seed_0"
 
 
 def test_a_trial_killed_mid_run_resumes_from_its_last_checkpoint(local_ray, tmp_path):
     # 10 updates, a checkpoint every 2: the kill lands between the first checkpoint and the end.
     recipe, out = _recipe(tmp_path, total_env_steps=4000), tmp_path / "out" / "one"
-    run_dir = tmp_path / "out" / "runs" / "fetch_quest_tiny" / "tiny" / "cogail_alpha1+total_env_steps=4000"
-    run_dir = run_dir / "seed_0"
+    run_dir = _run_dir(tmp_path, "total_env_steps=4000")
     killed: list[int] = []
     watcher = threading.Thread(
         target=_kill_trainer_after_first_checkpoint,
@@ -146,3 +161,25 @@ def test_fig7_tiny_end_to_end_on_ray(local_ray, tmp_path):
     assert all(run["status"] == "finished" for run in results["runs"])
     for label in ("Co-GAIL", "alpha-1"):
         assert results["numbers"][label]["per_seed"].keys() == {"0", "1"}
+
+
+@pytest.mark.slow
+def test_an_interrupted_command_leaves_no_trainer_behind_and_resumes_when_run_again(tmp_path):
+    pytest.importorskip("ray", reason="Ray is an optional extra: pip install -e '.[ray]'")
+    # 200 updates: Ctrl-C lands mid-run. A process of its own, which starts its own local Ray instance.
+    recipe, out = _recipe(tmp_path, total_env_steps=80_000), tmp_path / "out" / "one"
+    run_dir = _run_dir(tmp_path, "total_env_steps=80000")
+    command = [sys.executable, "-m", "cogail_lerobot.cli", "reproduce", *_argv(recipe, out)]
+    driver = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        _wait_for(run_dir / "train" / "checkpoints" / "last")
+        driver.send_signal(signal.SIGINT)
+        assert driver.wait(timeout=120) == commands.EXIT_INTERRUPTED
+    finally:
+        driver.kill()
+    time.sleep(2)
+    assert _trainers(run_dir / "train") == []  # the raylet reaped the trainer with its trial
+
+    assert commands.main(_argv(recipe, out)) == 0
+    assert _trainer_commands(run_dir)[-1].endswith("resume=true")
+    assert json.loads((out / "results.json").read_text())["numbers"]["alpha-1"]["updates"][-1] == 200
