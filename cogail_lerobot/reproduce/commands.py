@@ -62,9 +62,7 @@ def _parser() -> argparse.ArgumentParser:
         help="ray: the cluster to run on (`ray start --head` prints it; 'auto': the one on this machine); "
         "default: a local Ray instance for this command",
     )
-    parser.add_argument(
-        "--cpus_per_run", type=float, default=1.0, help="ray: CPUs each trial reserves (default: 1)"
-    )
+    parser.add_argument("--cpus_per_run", type=float, help="ray: CPUs each trial reserves (default: 1)")
     parser.add_argument(
         "--dataset.root",
         dest="dataset_root",
@@ -114,8 +112,10 @@ def reproduce(args: argparse.Namespace) -> Path:
         from cogail_lerobot.ray_cluster import import_ray
 
         import_ray("cogail reproduce --backend ray")  # before anything is built
-    elif args.address is not None:
-        raise ValueError("--address names a Ray cluster; pass it with --backend ray.")
+    else:
+        for flag in ("address", "cpus_per_run"):
+            if getattr(args, flag) is not None:
+                raise ValueError(f"--{flag} is a setting of the Ray backend; pass it with --backend ray.")
     experiment = load_experiment(args.name)
     if args.budget not in experiment.budgets:
         raise ValueError(
@@ -138,7 +138,8 @@ def reproduce(args: argparse.Namespace) -> Path:
     if args.backend == "ray":
         from cogail_lerobot.reproduce.ray_tune import TUNE_DIR, run_trials
 
-        run_trials(runs, runs_dir / TUNE_DIR, args.address, args.cpus_per_run, args.jobs)
+        cpus = 1.0 if args.cpus_per_run is None else args.cpus_per_run
+        run_trials(runs, runs_dir / TUNE_DIR, args.address, cpus, args.jobs)
     else:
         run_all(runs, (os.cpu_count() or 1) if args.jobs is None else args.jobs)
     figure = KINDS[experiment.kind](experiment, runs, dataset_root)

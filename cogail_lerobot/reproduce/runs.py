@@ -16,7 +16,7 @@ A run is ``cogail train`` unless its variant's policy names another trainer (``T
 role detector alone (``cogail role-detector train``, long-form flags) or the whole role-switch recipe.
 Those two write their model only when complete, so a killed one starts over instead of resuming.
 
-``run_all`` trains the runs in a local process pool; ``reproduce.tune`` makes each a Ray Tune trial
+``run_all`` trains the runs in a local process pool; ``reproduce.ray_tune`` makes each a Ray Tune trial
 instead. Both take the runs still to train from ``unfinished`` and launch each with ``Launcher.train``.
 """
 

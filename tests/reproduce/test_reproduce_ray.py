@@ -18,7 +18,6 @@ import yaml
 
 from cogail_lerobot.ray_cluster import RayUnavailable, check_address
 from cogail_lerobot.reproduce import commands
-from cogail_lerobot.reproduce.ray_tune import TUNE_DIR
 from cogail_lerobot.reproduce.recipes import load_experiment
 from cogail_lerobot.reproduce.runs import LOG_FILE
 
@@ -56,6 +55,8 @@ def test_each_run_is_a_tune_trial_and_finished_runs_are_skipped(local_ray, tmp_p
     (run,) = results["runs"]
     assert run["status"] == "finished" and results["numbers"]["alpha-1"]["updates"] == [2, 3]
     assert (out / "figure.png").read_bytes()[:4] == b"\x89PNG" and (out / "report.md").is_file()
+    from cogail_lerobot.reproduce.ray_tune import TUNE_DIR
+
     (experiment,) = (tmp_path / "out" / "runs" / TUNE_DIR).iterdir()  # Tune's record of the one trial
     assert [p.name for p in experiment.iterdir() if p.is_dir()] == ["cogail_alpha1_seed0"]
     trained = (Path(run["dir"]) / LOG_FILE).stat().st_mtime_ns
@@ -128,10 +129,11 @@ def test_without_ray_the_backend_says_how_to_install_it(tmp_path, monkeypatch, c
     assert not out.exists()
 
 
-def test_an_address_without_the_ray_backend_is_refused(tmp_path, capsys):
-    argv = [str(_recipe(tmp_path)), "--budget", "tiny", "--address", "10.0.0.1:6379"]
+@pytest.mark.parametrize("flag", [["--address", "10.0.0.1:6379"], ["--cpus_per_run", "2"]])
+def test_ray_settings_without_the_ray_backend_are_refused(tmp_path, capsys, flag):
+    argv = [str(_recipe(tmp_path)), "--budget", "tiny", *flag]
     assert commands.main(argv) == commands.EXIT_BAD_INPUT
-    assert "pass it with --backend ray" in capsys.readouterr().err
+    assert f"{flag[0]} is a setting of the Ray backend; pass it with --backend ray" in capsys.readouterr().err
 
 
 def test_a_malformed_cluster_address_is_named_with_how_to_fix_it():
