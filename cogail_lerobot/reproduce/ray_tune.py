@@ -75,6 +75,8 @@ class _Progress(tune.Callback):
         self._end(trial, failed=trial.last_result.get(EXIT_CODE) != 0)
 
     def on_trial_error(self, iteration, trials, trial, **info) -> None:
+        # The trial itself failed (not its trainer, whose errors are in the run's train.log).
+        tqdm.write(f"{_name(self.runs[trial.config['run']])}: trial failed, see {trial.error_file}")
         self._end(trial, failed=True)
 
     def on_trial_recover(self, iteration, trials, trial, **info) -> None:

@@ -31,10 +31,10 @@ def local_ray():
     ray.shutdown()
 
 
-def _recipe(tmp_path: Path, **train) -> Path:
-    """fig7's recipe cut down to alpha-1 alone, with extra ``cogail train`` settings."""
+def _recipe(tmp_path: Path, policy: str = "cogail_alpha1", **train) -> Path:
+    """fig7's recipe cut down to one variant, alpha-1 by default, with extra ``cogail train`` settings."""
     raw = yaml.safe_load(Path(load_experiment("fig7").path).read_text())
-    raw |= {"name": "one", "variants": [{"label": "alpha-1", "policy": "cogail_alpha1", "train": train}]}
+    raw |= {"name": "one", "variants": [{"label": "alpha-1", "policy": policy, "train": train}]}
     path = tmp_path / "one.yaml"
     path.write_text(yaml.safe_dump(raw))
     return path
@@ -118,6 +118,15 @@ def test_a_trial_killed_mid_run_resumes_from_its_last_checkpoint(local_ray, tmp_
     results = json.loads((out / "results.json").read_text())
     assert results["runs"][0]["status"] == "finished"
     assert results["numbers"]["alpha-1"]["updates"][-1] == 10  # trained to the end after the kill
+
+
+def test_a_failing_trainer_is_reported_with_its_log_and_not_retried(local_ray, tmp_path, capsys):
+    out = tmp_path / "out" / "one"
+    assert commands.main(_argv(_recipe(tmp_path, policy="no_such_preset"), out)) == commands.EXIT_FAILED
+    err = capsys.readouterr().err
+    assert "1 of 1 runs failed" in err and "train.log" in err and not (out / "results.json").exists()
+    (run_dir,) = (tmp_path / "out" / "runs" / "fetch_quest_tiny" / "tiny").iterdir()
+    assert len(_trainer_commands(run_dir / "seed_0")) == 1  # an error is no kill: Tune does not retry it
 
 
 def test_without_ray_the_backend_says_how_to_install_it(tmp_path, monkeypatch, capsys):
