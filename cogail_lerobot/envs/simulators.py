@@ -55,13 +55,24 @@ class TrainingEnv:
     action_dim: int
     recipe: str
     """Recipe of the env's default dataset, named in error messages."""
-    make: Callable[[EnvConfig | None, int, int | None, bool], Simulator]
-    """(env config, or None for the env's defaults; number of episodes; seed; for replay) -> a simulator.
-    A replay simulator draws each scene from the seed ``start_scenes`` gives it and nothing else."""
+    make: Callable[[EnvConfig | None, int, int | None, bool, bool], Simulator]
+    """(env config, or None for the env's defaults; number of episodes; seed; for replay; in process) ->
+    a simulator. A replay simulator draws each scene from the seed ``start_scenes`` gives it and nothing
+    else; an in-process one keeps its scenes at hand for scripted agents that read them."""
     start_scenes: Callable[[Simulator, np.ndarray, np.ndarray], np.ndarray]
     """(simulator, (N,) scene seeds, (N,) roles) -> the (N, S) first states of those demos' scenes."""
     workers_per_episode: bool
     """Each episode runs in its own process, so batches are kept to the number of cores."""
+    experts: str
+    """Module of the env's scripted demonstrator: ``ScriptedHuman``, ``ScriptedRobot`` (one agent each,
+    closed-loop on the simulation) and ``NUM_STRATEGIES``."""
+    strategy_sets_role: bool
+    """The role is part of the strategy (Fetch-Quest: who fetches first), not of the scene (the
+    handover: who gives, which every strategy is played in)."""
+    role_meaning: str
+    """What a role label says, for reports."""
+    strategy_meaning: str
+    """What a strategy label says, for reports."""
     human_hold_columns: tuple[int, ...] = ()
     """Columns of the human action that keep their last value while the human holds still (the gripper
     command: a zero would half-open a closed hand); the others are zero."""
@@ -69,11 +80,16 @@ class TrainingEnv:
 
 @contextmanager
 def open_simulator(
-    env: TrainingEnv, env_cfg: EnvConfig | None, num_envs: int, seed: int | None, replay: bool = False
+    env: TrainingEnv,
+    env_cfg: EnvConfig | None,
+    num_envs: int,
+    seed: int | None,
+    replay: bool = False,
+    in_process: bool = False,
 ) -> Iterator[Simulator]:
     """``env.make(...)``, whose worker processes end with the block, however it ends (``FetchQuestSim``
     has none)."""
-    sim = env.make(env_cfg, num_envs, seed, replay)
+    sim = env.make(env_cfg, num_envs, seed, replay, in_process)
     try:
         yield sim
     finally:
@@ -82,8 +98,11 @@ def open_simulator(
             close()
 
 
-def _fetch_sim(env_cfg: EnvConfig | None, num_envs: int, seed: int | None, replay: bool) -> FetchQuestSim:
-    # The game has no randomness of its own: neither the seed nor a replay has anything to decide.
+def _fetch_sim(
+    env_cfg: EnvConfig | None, num_envs: int, seed: int | None, replay: bool, in_process: bool
+) -> FetchQuestSim:
+    # The game has no randomness of its own and runs in-process: the seed, a replay and in_process have
+    # nothing to decide.
     max_steps = fetch_layout.MAX_STEPS if env_cfg is None else env_cfg.episode_length
     return FetchQuestSim(num_envs, max_steps=max_steps)
 
@@ -94,7 +113,7 @@ def _fetch_scenes(sim: FetchQuestSim, seeds: np.ndarray, roles: np.ndarray) -> n
 
 
 def _handover_sim(
-    env_cfg: EnvConfig | None, num_envs: int, seed: int | None, replay: bool
+    env_cfg: EnvConfig | None, num_envs: int, seed: int | None, replay: bool, in_process: bool
 ) -> HandoverVectorSim:
     # Imported here: the vector sim loads robosuite, which a Fetch-Quest run never needs.
     from cogail_lerobot.envs.configs import HandoverEnvConfig
@@ -104,20 +123,19 @@ def _handover_sim(
     # A replayed scene needs the hammer its seed draws, which only a hard reset rebuilds.
     hard_reset = cfg.hard_reset or replay
     return HandoverVectorSim(
-        num_envs, roles=cfg.role, max_steps=cfg.episode_length, hard_reset=hard_reset, seed=seed
+        num_envs,
+        roles=cfg.role,
+        max_steps=cfg.episode_length,
+        hard_reset=hard_reset,
+        seed=seed,
+        in_process=in_process,
     )
 
 
 def _handover_scenes(sim: HandoverVectorSim, seeds: np.ndarray, roles: np.ndarray) -> np.ndarray:
     """The scenes the demonstrators started from: each demo's role and its seed (its ``source_id``),
     which draws the hammer, its pose and the arms' joint noise (``experts.handover.play``)."""
-    sim.set_roles([int(r) for r in roles])
-    # HandoverVectorSim seeds env i with one base seed + i; a demo's scene needs its own seed, so the
-    # workers are reset directly. Steps and roles are tracked by the workers' own TimeLimit and info.
-    obs, info = sim.envs.reset(seed=[int(s) for s in seeds])
-    if not np.array_equal(info["role"], roles):
-        raise RuntimeError(f"The handover workers started roles {info['role']} instead of {roles}.")
-    return obs["agent_pos"].astype(np.float32)
+    return sim.reset_to_scenes(seeds, roles)
 
 
 FETCH_QUEST = TrainingEnv(
@@ -130,6 +148,10 @@ FETCH_QUEST = TrainingEnv(
     make=_fetch_sim,
     start_scenes=_fetch_scenes,
     workers_per_episode=False,
+    experts="cogail_lerobot.experts.fetch_quest",
+    strategy_sets_role=True,
+    role_meaning="who fetches first (0 = the human)",
+    strategy_meaning="strategy s: the human fetches D(s // 2), role s % 2",
 )
 HANDOVER = TrainingEnv(
     name="handover",
@@ -141,6 +163,11 @@ HANDOVER = TrainingEnv(
     make=_handover_sim,
     start_scenes=_handover_scenes,
     workers_per_episode=True,
+    experts="cogail_lerobot.experts.handover",
+    strategy_sets_role=False,
+    role_meaning="who gives (0 = the human)",
+    strategy_meaning="strategy s: where the giver offers the hammer, 0-3 = low left, low right, high left, "
+    "high right",
     human_hold_columns=(handover_state.ARM_ACTIONS.index("gripper"),),
 )
 TRAINING_ENVS = {env.env_type: env for env in (FETCH_QUEST, HANDOVER)}

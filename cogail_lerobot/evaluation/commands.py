@@ -7,7 +7,7 @@ role) and each episode's outcome and length. The env (2D-Fetch-Quest or the robo
 dataset's, read from its ``robot_type``; ``--env.type`` names it for datasets from elsewhere.
 
 ``cogail eval replay --robot=scripted --dataset.root=DIR`` seats the scripted demonstrator's robot instead
-of a checkpoint (Fetch-Quest; noise seeds the dataset never used): the protocol's reference for a robot
+of a checkpoint (either env; noise seeds the dataset never used): the protocol's reference for a robot
 that plays the demonstrations' behaviour but not each demo's exact timing.
 """
 
@@ -43,7 +43,7 @@ def _parser() -> argparse.ArgumentParser:
         "--robot",
         choices=("policy", "scripted"),
         default="policy",
-        help="who plays the robot: the checkpoint (default) or the scripted demonstrator (Fetch-Quest)",
+        help="who plays the robot: the checkpoint (default) or the env's scripted demonstrator",
     )
     replay.add_argument(
         "--partner_seed_base",

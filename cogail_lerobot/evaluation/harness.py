@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
+    from cogail_lerobot.envs.simulators import TrainingEnv
     from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
 
 EXIT_BAD_INPUT = 2
@@ -33,21 +34,30 @@ REPORT_FILE = "report.md"
 VERSIONED_PACKAGES = ("lerobot_policy_cogail", "lerobot", "torch", "numpy", "scikit-learn", "matplotlib")
 
 
+ROBOTS = ("policy", "scripted")
+"""Who plays the robot in the protocols that offer ``--robot``: the checkpoints, or the env's scripted
+demonstrator (the reference a policy is read against)."""
+
+
 @dataclass
 class LoadedPolicy:
-    """A checkpoint to evaluate, with what the results say about it."""
+    """A checkpoint to evaluate, with what the results say about it; no policy (and no path) stands for
+    the env's scripted robot."""
 
-    path: Path
-    policy: CogailPolicy
+    path: Path | None
+    policy: CogailPolicy | None
     train_seed: int | None
     """The ``seed`` of the training run, read from the checkpoint's ``train_config.json`` when present."""
 
     def describe(self) -> dict:
+        if self.policy is None:
+            return {"path": "scripted", "type": "scripted", "train_seed": None}
         return {"path": str(self.path), "type": self.policy.config.type, "train_seed": self.train_seed}
 
 
-def add_common_arguments(parser: argparse.ArgumentParser, protocol: str) -> None:
-    """Checkpoints, dataset, seeds, output folder and device, as every protocol reads them."""
+def add_common_arguments(parser: argparse.ArgumentParser, protocol: str, robots: bool = False) -> None:
+    """Checkpoints, dataset, seeds, output folder and device, as every protocol reads them; with
+    ``robots``, ``--robot`` too (then ``--policy.path`` is needed only for ``--robot=policy``)."""
     parser.add_argument(
         "--policy.path",
         dest="policy_paths",
@@ -55,10 +65,18 @@ def add_common_arguments(parser: argparse.ArgumentParser, protocol: str) -> None
         type=Path,
         nargs="+",
         action="extend",
-        required=True,
+        required=not robots,
+        default=[],
         help="checkpoint dir(s) (pretrained_model folders); several = one per training seed, and the "
         "results get a 95%% t-interval over them",
     )
+    if robots:
+        parser.add_argument(
+            "--robot",
+            choices=ROBOTS,
+            default="policy",
+            help="who plays the robot: the checkpoints (default) or the env's scripted demonstrator",
+        )
     parser.add_argument(
         "--dataset.root",
         dest="dataset_root",
@@ -83,15 +101,27 @@ def add_common_arguments(parser: argparse.ArgumentParser, protocol: str) -> None
     parser.add_argument("--policy.device", dest="device", default="cpu", help="torch device (default: cpu)")
 
 
-def load_policies(paths: list[Path], device: str) -> list[LoadedPolicy]:
-    """Each checkpoint as a co-policy that can play 2D-Fetch-Quest."""
-    from cogail_lerobot.evaluation.interactive import check_fetch_quest_policy
+def load_robots(args: argparse.Namespace, env: TrainingEnv) -> list[LoadedPolicy]:
+    """The robots ``--robot`` and ``--policy.path`` name: the env's scripted robot, or each checkpoint."""
+    if args.robot == "scripted":
+        if args.policy_paths:
+            raise ValueError("--robot=scripted plays the scripted demonstrator; drop --policy.path.")
+        return [LoadedPolicy(None, None, None)]
+    if not args.policy_paths:
+        raise ValueError("Name the checkpoint(s): --policy.path=CKPT (or --robot=scripted).")
+    return load_policies(args.policy_paths, args.device, env)
+
+
+def load_policies(paths: list[Path], device: str, env: TrainingEnv | None = None) -> list[LoadedPolicy]:
+    """Each checkpoint as a co-policy that can play ``env`` (default: 2D-Fetch-Quest)."""
+    from cogail_lerobot.envs.simulators import FETCH_QUEST
+    from cogail_lerobot.evaluation.interactive import check_policy
     from cogail_lerobot.policies.loading import load_policy
 
     loaded = []
     for path in paths:
         policy = load_policy(path, device)
-        check_fetch_quest_policy(policy, str(path))
+        check_policy(policy, env or FETCH_QUEST, str(path))
         train_config = path / "train_config.json"
         seed = json.loads(train_config.read_text()).get("seed") if train_config.is_file() else None
         loaded.append(LoadedPolicy(path, policy, seed))
@@ -99,7 +129,8 @@ def load_policies(paths: list[Path], device: str) -> list[LoadedPolicy]:
 
 
 def open_eval_dataset(args: argparse.Namespace):
-    """(dataset, root, metadata, episode indices of ``args.split``) of the dataset the flags name."""
+    """(dataset, root, metadata, episode indices of ``args.split``) of the dataset the flags name; its
+    env is ``dataset_env_of(dataset)``."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     from cogail_lerobot.data.metadata import load_metadata
@@ -117,6 +148,13 @@ def open_eval_dataset(args: argparse.Namespace):
     repo_id = args.dataset_repo_id or metadata.repo_id
     dataset = LeRobotDataset(repo_id, root=root, video_backend="pyav")
     return dataset, root, metadata, list(split[args.split])
+
+
+def dataset_env_of(dataset) -> TrainingEnv:
+    """The env a cogail dataset was recorded in, from its ``robot_type``."""
+    from cogail_lerobot.envs.simulators import dataset_env
+
+    return dataset_env(dataset.meta.robot_type, f"Dataset {dataset.repo_id!r} at {dataset.root}")
 
 
 def versions() -> dict[str, str]:
@@ -208,14 +246,16 @@ def protocol_main(
     add_arguments: Callable[[argparse.ArgumentParser], None],
     run: Callable[[argparse.Namespace], str],
     argv: list[str] | None,
+    robots: bool = False,
 ) -> int:
-    """Parse ``argv`` for protocol ``name``, run it, print its summary line; bad input exits 2."""
+    """Parse ``argv`` for protocol ``name``, run it, print its summary line; bad input exits 2. With
+    ``robots`` the protocol offers ``--robot`` (see ``add_common_arguments``)."""
     parser = argparse.ArgumentParser(
         prog=f"cogail eval {name}",
         description=description,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    add_common_arguments(parser, name)
+    add_common_arguments(parser, name, robots)
     add_arguments(parser)
     try:
         args = parser.parse_args(sys.argv[1:] if argv is None else argv)

@@ -1,13 +1,18 @@
-"""Closed-loop episodes of a trained robot with a partner that reacts, all episodes in one batched simulator.
+"""Closed-loop episodes of a robot with a partner that reacts, all episodes in one batched simulator of
+either env (2D-Fetch-Quest or the robosuite handover).
 
 As in the replay protocol (``evaluation.replay``), whatever plays the human moves first: its action of
 the current step is known before the robot acts, ψ infers the strategy code from the history and that
 action, and the robot plays the policy mean's robot half for that code. Unlike replay, the partner reads
-the game as it unfolds (``Partner.act``), so a late robot is waited for instead of walked past.
+the game as it unfolds (``Partner.act``), so a late robot is waited for instead of walked past. The
+robot is a co-policy, a role switch, or the env's scripted demonstrator (``ScriptedRobotSeat``).
 
 Self-play is the same loop with no partner: the policy plays both halves for a code drawn once per
 episode from its prior, which is what the policy was trained to do and so the reference the partner
 results are compared against.
+
+What an episode's end says differs per env: in Fetch-Quest which diamond each agent held and when (the
+strategy the robot played follows from that), in the handover whether the hammer dropped.
 """
 
 from __future__ import annotations
@@ -18,11 +23,13 @@ from typing import Protocol
 
 import numpy as np
 import torch
+from lerobot.envs.configs import EnvConfig
+from torch import nn
 
-from cogail_lerobot.envs.fetch_quest.layout import MAX_STEPS, STATE_DIM
-from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim
+from cogail_lerobot.envs.fetch_quest.layout import MAX_STEPS
+from cogail_lerobot.envs.simulators import FETCH_QUEST, Simulator, TrainingEnv, open_simulator
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
-from cogail_lerobot.rollouts.engine import Recorder, Step, run_episodes
+from cogail_lerobot.rollouts.engine import Outcome, Recorder, Step, run_episodes
 from cogail_lerobot.rollouts.seats import PolicySeat, RobotSeat
 
 # Why an episode that reached the step cap (the only way to fail in 2D-Fetch-Quest) failed, the first
@@ -46,11 +53,21 @@ _AGENT_COLS = ((0, 1), (2, 3))
 _DIAMOND_COLS = ((6, 7), (4, 5))  # D0 then D1: the state lists D1 first; D0 wins when both are near
 
 
-class Partner(Protocol):
-    """Plays the human half for N episodes, reading the game before each step."""
+# The handover's failures (an episode that neither succeeded nor failed ran out of time).
+HAMMER_DROPPED = "hammer_dropped"
+PHYSICS_UNSTABLE = "physics_unstable"
+TIME_RAN_OUT = "time_ran_out"
+HANDOVER_FAILURE_CAUSES = (HAMMER_DROPPED, PHYSICS_UNSTABLE, TIME_RAN_OUT)
 
-    def act(self, sim: FetchQuestSim, obs: np.ndarray) -> np.ndarray:
-        """(N, 2) human actions for the sim's current state; ``obs`` is the (N, K*S) history."""
+
+class Partner(Protocol):
+    """Plays the human half for N episodes, reading the game before each step.
+
+    A partner may also have ``history`` (the K frames of history ``obs`` holds; default 1) and
+    ``reads_simulation`` (it reads the simulator's scenes, so they must stay in this process)."""
+
+    def act(self, sim: Simulator, obs: np.ndarray) -> np.ndarray:
+        """(N, A_H) human actions for the sim's current state; ``obs`` is the (N, K*S) history."""
         ...
 
 
@@ -63,12 +80,13 @@ class InteractiveResult:
     lengths: np.ndarray
     """(E,) steps played."""
     failures: np.ndarray
-    """(E,) str: "" for a success, else the cause (one of ``FAILURE_CAUSES``)."""
-    robot_diamond: np.ndarray
-    """(E,) int: the diamond the robot held last (0 = D0, 1 = D1), -1 if it never held one."""
-    human_diamond: np.ndarray
+    """(E,) str: "" for a success, else the cause (one of ``FAILURE_CAUSES`` in Fetch-Quest,
+    ``HANDOVER_FAILURE_CAUSES`` in the handover)."""
+    robot_diamond: np.ndarray | None = None
+    """(E,) int: the diamond the robot held last (0 = D0, 1 = D1), -1 if it never held one (Fetch-Quest)."""
+    human_diamond: np.ndarray | None = None
     """(E,) int: the same for the human."""
-    first_pick: np.ndarray
+    first_pick: np.ndarray | None = None
     """(E, 2) int: step at which the human / robot first held a diamond, -1 if never."""
     codes: np.ndarray | None = None
     """(T, E, d) code the robot acted on at each step (ψ's, or the prior's in self-play); NaN once the
@@ -79,12 +97,15 @@ class InteractiveResult:
         return float(self.success.mean()) if self.success.size else 0.0
 
     @property
-    def played_strategy(self) -> np.ndarray:
-        """(E,) the strategy the episode's robot actually played, -1 if it never held a diamond.
+    def played_strategy(self) -> np.ndarray | None:
+        """(E,) the strategy the episode's robot actually played, -1 if it never held a diamond; None
+        where the env tells no strategy from an episode's end (the handover).
 
         Strategy s gives the human D(s // 2) and the robot the other, and s % 2 says who holds a
         diamond first (0 = the human), so the robot's diamond and the first pick name s.
         """
+        if self.robot_diamond is None:
+            return None
         never = np.iinfo(np.int64).max
         human_first, robot_first = (np.where(p < 0, never, p) for p in self.first_pick.T)
         played = 2 * (1 - self.robot_diamond) + (robot_first < human_first)
@@ -129,56 +150,88 @@ class CodesRecorder:
         self.codes[step.t, step.active] = step.robot.last["z"][step.active]
 
 
+class HandoverFailureRecorder:
+    """Whether each ended handover episode failed by physics instability rather than a dropped hammer."""
+
+    def __init__(self, num_episodes: int):
+        self.unstable = np.zeros(num_episodes, dtype=bool)
+
+    def record(self, step: Step) -> None:
+        self.unstable[step.ended] = step.result.unstable[step.ended]
+
+    def failures(self, outcome: Outcome) -> np.ndarray:
+        causes = np.where(outcome.ended_by == "failure", HAMMER_DROPPED, TIME_RAN_OUT).astype(object)
+        causes[(outcome.ended_by == "failure") & self.unstable] = PHYSICS_UNSTABLE
+        causes[outcome.success] = ""
+        return causes.astype(str)
+
+
 @torch.no_grad()
 def play(
-    policy: CogailPolicy,
+    robot: CogailPolicy | RobotSeat,
     partner: Partner | None,
     num_episodes: int,
     prior_codes: np.ndarray | None = None,
     max_steps: int = MAX_STEPS,
     record_codes: bool = False,
-    before_step: Callable[[int, FetchQuestSim, np.ndarray], None] | None = None,
-    robot: RobotSeat | None = None,
+    before_step: Callable[[int, Simulator, np.ndarray], None] | None = None,
     strategies: np.ndarray | None = None,
     recorders: Sequence[Recorder] = (),
+    env: TrainingEnv = FETCH_QUEST,
+    scene_seeds: np.ndarray | None = None,
+    roles: np.ndarray | None = None,
 ) -> InteractiveResult:
     """Play ``num_episodes`` episodes of the robot with ``partner`` (None: self-play), all batched.
 
     Args:
+        robot: A co-policy (played through ``PolicySeat``), or a robot seat of its own (a role switch's
+            ``PolicySeat``, the scripted robot), which needs a partner and has no codes to record.
         prior_codes: (E, d) per-episode codes for self-play; required without a partner.
-        max_steps: Step cap (the game's is 300).
+        max_steps: Step cap (both games' is 300).
         record_codes: Keep the code of every step (``InteractiveResult.codes``).
         before_step: Called as ``before_step(t, sim, active)`` before the partner acts at step t, where
             the strategy-switch protocol changes the partner's strategy.
-        robot: Plays the robot instead of ``policy`` (a role switch's ``PolicySeat``); needs a partner,
-            and records no codes. ``policy`` then only sets the history length.
         strategies: (E,) the strategy each partner plays, for the failure cause ``WRONG_DIAMOND``;
             None (self-play, or unknown) leaves that cause out.
         recorders: More recorders of every step (e.g. a role switch's acting roles).
+        env: The env to play in (its simulator and how its episodes end).
+        scene_seeds, roles: (E,) the seed each handover episode's scene is drawn from and who gives in
+            it (as a demonstrator's episode of that seed); None: the simulator's own draws. Fetch-Quest
+            has one layout and no scene roles.
     """
-    if robot is not None and (partner is None or record_codes):
-        raise ValueError("A robot given by `robot` plays with a partner only, and has no codes to record.")
+    policy = robot if isinstance(robot, nn.Module) else None
+    if policy is None and (partner is None or record_codes):
+        raise ValueError("A robot seat plays with a partner only, and has no codes to record.")
     if partner is None and prior_codes is None:
         raise ValueError("Self-play (no partner) needs prior_codes, one code per episode.")
-    was_training = policy.training
-    policy.eval()
-    sim = FetchQuestSim(num_episodes, max_steps=max_steps)
-    diamonds = DiamondRecorder(num_episodes)
-    codes = CodesRecorder(sim.max_steps, num_episodes, policy.config.latent_dim) if record_codes else None
-    seat = robot if robot is not None else PolicySeat(policy, codes=prior_codes if partner is None else None)
+    seat = robot if policy is None else PolicySeat(policy, codes=prior_codes if partner is None else None)
+    in_process = any(getattr(player, "reads_simulation", False) for player in (seat, partner))
+    env_config = EnvConfig.get_choice_class(env.env_type)(episode_length=max_steps)
+    diamonds = tells_played_strategy(env)
+    ends = DiamondRecorder(num_episodes) if diamonds else HandoverFailureRecorder(num_episodes)
+    codes = CodesRecorder(max_steps, num_episodes, policy.config.latent_dim) if record_codes else None
+    was_training = policy is not None and policy.training
+    if policy is not None:
+        policy.eval()
     try:
-        outcome = run_episodes(
-            sim,
-            sim.reset(),
-            seat,
-            partner,
-            policy.config.history,
-            recorders=[diamonds, *([codes] if codes is not None else []), *recorders],
-            before_step=before_step,
-        )
+        with open_simulator(env, env_config, num_episodes, None, scene_seeds is not None, in_process) as sim:
+            first = sim.reset() if scene_seeds is None else env.start_scenes(sim, scene_seeds, roles)
+            outcome = run_episodes(
+                sim,
+                first,
+                seat,
+                partner,
+                getattr(partner, "history", 1),
+                recorders=[ends, *([codes] if codes is not None else []), *recorders],
+                before_step=before_step,
+            )
     finally:
-        policy.train(was_training)
-    last_held = diamonds.last_held
+        if policy is not None:
+            policy.train(was_training)
+    recorded = None if codes is None else codes.codes
+    if not diamonds:
+        return InteractiveResult(outcome.success, outcome.lengths, ends.failures(outcome), codes=recorded)
+    last_held = ends.last_held
     failures = failure_causes(outcome.success, last_held[:, HUMAN], last_held[:, ROBOT], strategies)
     return InteractiveResult(
         outcome.success,
@@ -186,8 +239,8 @@ def play(
         failures,
         last_held[:, ROBOT],
         last_held[:, HUMAN],
-        diamonds.first_pick,
-        None if codes is None else codes.codes,
+        ends.first_pick,
+        recorded,
     )
 
 
@@ -209,18 +262,25 @@ def failure_causes(
     return causes.astype(str)
 
 
-def check_fetch_quest_policy(policy: object, where: str) -> CogailPolicy:
-    """The policy, after making sure it is a co-policy that reads 2D-Fetch-Quest's raw states and actions."""
+def tells_played_strategy(env: TrainingEnv) -> bool:
+    """Whether an episode's end in ``env`` says which strategy the robot played
+    (``InteractiveResult.played_strategy``): Fetch-Quest's diamonds do, the handover's end does not."""
+    return env is FETCH_QUEST
+
+
+def check_policy(policy: object, env: TrainingEnv, where: str) -> CogailPolicy:
+    """The policy, after making sure it is a co-policy that reads ``env``'s raw states and actions."""
     if not isinstance(policy, CogailPolicy):
         raise ValueError(
             f"{where} is a {type(policy).__name__}; the interactive protocols drive Co-GAIL co-policies "
             "(types cogail, cogail_alpha1, ma_gail, cogail_bc)."
         )
     config = policy.config
-    if (config.state_dim, config.action_dim) != (STATE_DIM, 4):
+    if (config.state_dim, config.action_dim) != (env.state_dim, env.action_dim):
         raise ValueError(
-            f"{where} reads {config.state_dim}-D states and acts {config.action_dim}-D; 2D-Fetch-Quest has "
-            f"{STATE_DIM}-D states and 4-D joint actions. Pass a checkpoint trained on Fetch-Quest data."
+            f"{where} reads {config.state_dim}-D states and acts {config.action_dim}-D; {env.name} has "
+            f"{env.state_dim}-D states and {env.action_dim}-D joint actions. Pass a checkpoint trained on "
+            f"{env.name} data."
         )
     config.check_raw_units(where)
     return policy

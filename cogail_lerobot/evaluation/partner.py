@@ -7,11 +7,17 @@ strategy, a batch of episodes is played with each partner (``evaluation.partners
 - ``bc``: a behaviour-cloned human model (nearest-neighbour) cloned from the held-out split only;
 - ``scripted``: the scripted demonstrator's human with noise seeds the dataset never used.
 
-Strategies 0..3 cover both role orders (role = who fetches first = s % 2), so every partner result is
-also broken down per role. The robot infers the partner's strategy code with ψ from the partner's
+In 2D-Fetch-Quest strategies 0..3 cover both role orders (role = who fetches first = s % 2); in the
+handover the role is the scene's (who gives) and a strategy's episodes alternate between the roles,
+starting from each partner noise seed's scene. Either way every partner result is also broken down per
+role. The robot infers the partner's strategy code with ψ from the partner's
 current action at every step, as in replay. Self-play (the policy playing both halves, one code per
 episode from its prior) is the reference: the gap between self-play and partner success is how much of
 the policy's competence survives a partner it did not co-train with.
+
+``--robot=scripted`` seats the env's scripted demonstrator's robot instead of checkpoints (it plays
+each partner's strategy, as two people who agreed on one do; its self-play is the scripted pair): the
+reference a policy's numbers are read against.
 
 Writes ``results.json``, ``report.md`` and ``partner_success.png`` into ``--output_dir``.
 """
@@ -25,9 +31,10 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 from cogail_lerobot.data.metadata import DatasetMetadata, EpisodeRecord
+from cogail_lerobot.envs.simulators import TrainingEnv
 from cogail_lerobot.evaluation import harness
 from cogail_lerobot.evaluation.codes import DemoFrames, demo_codes, load_demo_frames
-from cogail_lerobot.evaluation.interactive import InteractiveResult, play
+from cogail_lerobot.evaluation.interactive import InteractiveResult, play, tells_played_strategy
 from cogail_lerobot.evaluation.metrics import seed_summary, separability, success_summary, summaries_by
 from cogail_lerobot.evaluation.partners import (
     PARTNER_KINDS,
@@ -39,6 +46,7 @@ from cogail_lerobot.evaluation.partners import (
 )
 from cogail_lerobot.experts.fetch_quest import NUM_STRATEGIES
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
+from cogail_lerobot.rollouts.seats import ScriptedRobotSeat
 
 PROTOCOL = "partner"
 FIGURE = "partner_success.png"
@@ -64,7 +72,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def add_partner_arguments(parser: argparse.ArgumentParser) -> None:
     """Episode counts and how the partners are made (shared with the strategy-switch protocol)."""
-    parser.add_argument("--episodes", type=int, default=10, help="episodes per strategy (or pair) and seed")
+    parser.add_argument(
+        "--episodes",
+        type=int,
+        default=10,
+        help="episodes per strategy (or pair) and seed; the handover alternates their roles",
+    )
     parser.add_argument("--max_steps", type=int, default=300, help="step cap of an episode (default 300)")
     parser.add_argument(
         "--partner_seed_base",
@@ -79,7 +92,7 @@ def add_partner_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    return harness.protocol_main(PROTOCOL, __doc__ or "", add_arguments, run, argv)
+    return harness.protocol_main(PROTOCOL, __doc__ or "", add_arguments, run, argv, robots=True)
 
 
 def run(args: argparse.Namespace) -> str:
@@ -87,12 +100,18 @@ def run(args: argparse.Namespace) -> str:
     if args.episodes < 1:
         raise ValueError(f"--episodes must be at least 1, got {args.episodes}.")
     dataset, root, metadata, heldout = harness.open_eval_dataset(args)
-    policies = harness.load_policies(args.policy_paths, args.device)
+    env = harness.dataset_env_of(dataset)
+    policies = harness.load_robots(args, env)
     strategies = np.repeat(np.asarray(args.strategies, dtype=np.int64), args.episodes)
     noise_seeds = {seed: partner_seeds(seed, len(strategies), args.partner_seed_base) for seed in args.seeds}
     check_unused_seeds(metadata, np.concatenate(list(noise_seeds.values())))
     records = metadata.records
-    roles = {s: strategy_role(s, heldout, records) for s in args.strategies}
+    roles = None
+    if env.strategy_sets_role:
+        roles = {s: strategy_role(s, heldout, records) for s in args.strategies}
+        episode_roles = np.array([roles[s] for s in strategies], dtype=np.int64)
+    else:
+        episode_roles = scene_roles(len(strategies), args.episodes)
 
     bc_memories, bc_info = None, {}
     if "bc" in args.partners:
@@ -101,13 +120,13 @@ def run(args: argparse.Namespace) -> str:
     demos = load_demo_frames(dataset, heldout)
     per_policy = []
     for loaded in policies:
-        outcomes = play_all(loaded.policy, strategies, noise_seeds, bc_memories, args)
-        entry = {**loaded.describe(), **summarize_outcomes(outcomes, strategies, roles, args)}
-        if "scripted" in args.partners:
+        outcomes = play_all(loaded.policy, env, strategies, episode_roles, noise_seeds, bc_memories, args)
+        entry = {**loaded.describe(), **summarize_outcomes(outcomes, strategies, episode_roles, args)}
+        if "scripted" in args.partners and loaded.policy is not None:
             entry["partners"]["scripted"]["examples"] = failure_examples(
-                outcomes["scripted"], strategies, noise_seeds, args.seeds, loaded.path
+                outcomes["scripted"], strategies, episode_roles, noise_seeds, args.seeds, loaded.path, env
             )
-        entry["diversity"] = strategy_diversity(loaded.policy, args.max_steps)
+        entry["diversity"] = strategy_diversity(loaded.policy, env, args.max_steps)
         entry["separability"] = code_separability(loaded.policy, demos)
         per_policy.append(entry)
 
@@ -116,6 +135,8 @@ def run(args: argparse.Namespace) -> str:
         "config": harness.config_of(args),
         "versions": harness.versions(),
         "dataset": dataset_info(root, metadata, args.split, heldout),
+        "env": env.name,
+        "robot": args.robot,
         "seeds": {
             "eval": args.seeds,
             "selfplay_codes": "np.random.default_rng(eval seed).uniform(-1, 1, (episodes, latent_dim))",
@@ -123,9 +144,11 @@ def run(args: argparse.Namespace) -> str:
         },
         "episodes_per_partner": len(strategies) * len(args.seeds),
         "strategy_roles": roles,
+        "role_meaning": env.role_meaning,
+        "strategy_meaning": env.strategy_meaning,
         "bc_human": bc_info,
         "policies": per_policy,
-        "over_training_seeds": over_training_seeds(per_policy, args.partners, sorted(set(roles.values()))),
+        "over_training_seeds": over_training_seeds(per_policy, args.partners, sorted(set(episode_roles))),
     }
     output_dir = args.output_dir or harness.default_output_dir(PROTOCOL)
     path = harness.write_outputs(
@@ -164,41 +187,68 @@ def strategy_role(strategy: int, episodes: Sequence[int], records: Mapping[int, 
     return int(np.bincount(roles).argmax()) if roles else strategy % 2
 
 
+def scene_roles(count: int, episodes: int) -> np.ndarray:
+    """(count,) roles of ``count`` episodes in blocks of ``episodes`` (one strategy or pair each), where
+    the role is the scene's: each block alternates 0, 1, 0, ..."""
+    return np.tile(np.arange(episodes) % 2, count // episodes).astype(np.int64)
+
+
 def play_all(
-    policy: CogailPolicy, strategies: np.ndarray, noise_seeds: dict, bc_memories, args: argparse.Namespace
+    policy: CogailPolicy | None,
+    env: TrainingEnv,
+    strategies: np.ndarray,
+    roles: np.ndarray,
+    noise_seeds: dict,
+    bc_memories,
+    args: argparse.Namespace,
 ) -> dict[str, list]:
-    """Self-play and every partner, for every evaluation seed: {partner: [InteractiveResult per seed]}."""
-    n, latent = len(strategies), policy.config.latent_dim
+    """Self-play and every partner, for every evaluation seed: {partner: [InteractiveResult per seed]}.
+
+    Episode e of a seed starts from the scene its partner noise seed draws in role ``roles[e]`` (the
+    handover; Fetch-Quest has one layout). No policy: the env's scripted robot, whose self-play is the
+    scripted pair."""
+    n = len(strategies)
     outcomes: dict[str, list[InteractiveResult]] = {SELFPLAY: [], **{k: [] for k in args.partners}}
     for seed in args.seeds:
-        prior = np.random.default_rng(seed).uniform(-1, 1, (n, latent)).astype(np.float32)
-        outcomes[SELFPLAY].append(play(policy, None, n, prior_codes=prior, max_steps=args.max_steps))
+        seeds = noise_seeds[seed]
+        episodes = {"env": env, "scene_seeds": seeds, "roles": roles, "max_steps": args.max_steps}
+        if policy is None:
+            scripted = make_partner("scripted", strategies, seeds, env=env)
+            robot = ScriptedRobotSeat.of(env, strategies, seeds)
+            selfplay = play(robot, scripted, n, strategies=strategies, **episodes)
+        else:
+            prior = np.random.default_rng(seed).uniform(-1, 1, (n, policy.config.latent_dim))
+            selfplay = play(policy, None, n, prior_codes=prior.astype(np.float32), **episodes)
+        outcomes[SELFPLAY].append(selfplay)
         for kind in args.partners:
-            seeds = noise_seeds[seed]
-            partner = make_partner(kind, strategies, seeds, bc_memories, args.bc_noise, args.max_steps)
-            outcomes[kind].append(play(policy, partner, n, max_steps=args.max_steps, strategies=strategies))
+            partner = make_partner(kind, strategies, seeds, bc_memories, args.bc_noise, args.max_steps, env)
+            robot = policy if policy is not None else ScriptedRobotSeat.of(env, strategies, seeds)
+            outcomes[kind].append(play(robot, partner, n, strategies=strategies, **episodes))
     return outcomes
 
 
 def summarize_outcomes(
-    outcomes: dict[str, list], strategies: np.ndarray, roles: dict, args: argparse.Namespace
+    outcomes: dict[str, list], strategies: np.ndarray, roles: np.ndarray, args: argparse.Namespace
 ) -> dict:
-    """Self-play and per-partner summaries (all episodes, per role, per strategy, per seed) and the gaps."""
+    """Self-play and per-partner summaries (all episodes, per role, per strategy, per seed) and the gaps;
+    ``roles`` (E,) is each episode's role."""
     summary = {SELFPLAY: _pooled(outcomes[SELFPLAY])}
     summary[SELFPLAY]["per_seed"] = [r.success_rate for r in outcomes[SELFPLAY]]
     tiled = np.tile(strategies, len(args.seeds))
-    role_of = np.vectorize(roles.get)(tiled)
+    role_of = np.tile(roles, len(args.seeds))
     partners = {}
     for kind in args.partners:
         success, lengths, failures = _concat(outcomes[kind])
-        played = np.concatenate([r.played_strategy for r in outcomes[kind]])
         partners[kind] = {
             "all": success_summary(success, lengths, failures),
             "role": summaries_by(role_of, success, lengths, failures),
             "strategy": summaries_by(tiled, success, lengths, failures),
-            "played": {str(s): strategy_shares(played[tiled == s]) for s in np.unique(tiled)},
+            "played": {},
             "per_seed": [r.success_rate for r in outcomes[kind]],
         }
+        if outcomes[kind][0].played_strategy is not None:
+            played = np.concatenate([r.played_strategy for r in outcomes[kind]])
+            partners[kind]["played"] = {str(s): strategy_shares(played[tiled == s]) for s in np.unique(tiled)}
     selfplay = summary[SELFPLAY]["success_rate"]
     gap = {kind: selfplay - partners[kind]["all"]["success_rate"] for kind in args.partners}
     return {**summary, "partners": partners, "gap": gap}
@@ -222,14 +272,18 @@ def code_grid(latent_dim: int, max_codes: int = DIVERSITY_CODES, span: float = D
     return np.stack(grid, axis=-1).reshape(-1, latent_dim).astype(np.float32)
 
 
-def strategy_diversity(policy: CogailPolicy, max_steps: int) -> dict:
+def strategy_diversity(policy: CogailPolicy | None, env: TrainingEnv, max_steps: int) -> dict:
     """Self-play over a grid of codes z: the share of codes whose robot plays each strategy.
 
     Co-GAIL's code exists to select a strategy; a co-policy that plays one strategy for every code has
     collapsed, whatever its success rate. ``min_share`` is the share of the least played strategy.
     """
+    if policy is None:
+        return {"skipped": "the scripted robot has no strategy code"}
     if not policy.config.latent_dim:
         return {"skipped": f"{policy.config.type} has no strategy code"}
+    if not tells_played_strategy(env):
+        return {"skipped": f"an episode's end in {env.name} does not say which strategy the robot played"}
     codes = code_grid(policy.config.latent_dim)
     result = play(policy, None, len(codes), prior_codes=codes, max_steps=max_steps)
     shares = strategy_shares(result.played_strategy)
@@ -245,13 +299,16 @@ def strategy_diversity(policy: CogailPolicy, max_steps: int) -> dict:
 def failure_examples(
     results: list[InteractiveResult],
     strategies: np.ndarray,
+    roles: np.ndarray,
     noise_seeds: dict[int, np.ndarray],
     eval_seeds: Sequence[int],
     policy_path: str,
+    env: TrainingEnv,
     per_cause: int = EXAMPLES_PER_CAUSE,
 ) -> dict[str, list[dict]]:
     """Up to ``per_cause`` failed scripted-partner episodes per cause, each with the command that plays
-    it again in rerun (the partner of episode i of ``cogail viz rollout`` draws from seed SEED + i)."""
+    it again in rerun (the partner of episode i of ``cogail viz rollout`` draws from seed SEED + i, and
+    so does its handover scene)."""
     examples: dict[str, list[dict]] = {}
     for seed, result in zip(eval_seeds, results, strict=True):
         for i in np.flatnonzero(~result.success):
@@ -263,6 +320,8 @@ def failure_examples(
                 f"cogail viz rollout --policy.path={policy_path} --partner scripted --strategy {strategy} "
                 f"--seed {noise} --episodes 1"
             )
+            if not env.strategy_sets_role:
+                command += f" --env {env.name} --role {int(roles[i])}"
             examples[cause].append({"strategy": strategy, "noise_seed": noise, "command": command})
     return examples
 
@@ -287,8 +346,10 @@ def over_training_seeds(per_policy: list[dict], partners: Sequence[str], roles: 
     return over
 
 
-def code_separability(policy: CogailPolicy, demos: Sequence[DemoFrames]) -> dict:
+def code_separability(policy: CogailPolicy | None, demos: Sequence[DemoFrames]) -> dict:
     """Separability of ψ's codes of the held-out demos, or why it was not computed."""
+    if policy is None:
+        return {"skipped": "the scripted robot has no strategy code"}
     if policy.model.psi is None:
         return {"skipped": f"{policy.config.type} has no strategy code"}
     codes, labels = demo_codes(policy, demos)
@@ -401,7 +462,7 @@ def report(results: dict, partners: Sequence[str]) -> str:
         lines += ["", f"BC human memories, held-out episodes per strategy: {held}."]
     for p in results["policies"]:
         lines += ["", *checkpoint_details(p, partners)]
-    lines += ["", "Role = who fetches first (0 = the human). Every number, seed and version: `results.json`."]
+    lines += ["", f"Role = {results['role_meaning']}. Every number, seed and version: `results.json`."]
     lines.append("")
     return "\n".join(lines)
 
@@ -411,8 +472,7 @@ def strategy_table(results: dict, partners: Sequence[str]) -> list[str]:
     over = results["over_training_seeds"]
     labels = sorted(over[partners[0]]["strategy"]) if partners else []
     lines = [
-        "Success per partner strategy (strategy s: the human fetches D(s // 2), role s % 2), mean over "
-        "checkpoints:",
+        f"Success per partner strategy ({results['strategy_meaning']}), mean over checkpoints:",
         "",
         "| partner | " + " | ".join(f"strategy {s}" for s in labels) + " |",
         "| --- " * (len(labels) + 1) + "|",
@@ -442,12 +502,14 @@ def checkpoint_details(policy: dict, partners: Sequence[str]) -> list[str]:
         ]
     for kind in partners:
         partner = policy["partners"][kind]
-        lines += [f"{PARTNER_TITLES[kind]}: strategy the robot played, per partner strategy:", ""]
-        lines += ["| partner strategy | played 0 | played 1 | played 2 | played 3 | no diamond |"]
-        lines += ["| --- | --- | --- | --- | --- | --- |"]
-        for s, shares in partner["played"].items():
-            cells = [harness.percent(shares[k]) for k in ("0", "1", "2", "3", "none")]
-            lines.append(f"| {s} | " + " | ".join(cells) + " |")
+        lines += [f"{PARTNER_TITLES[kind]}:", ""]
+        if partner["played"]:
+            lines += ["Strategy the robot played, per partner strategy:", ""]
+            lines += ["| partner strategy | played 0 | played 1 | played 2 | played 3 | no diamond |"]
+            lines += ["| --- | --- | --- | --- | --- | --- |"]
+            for s, shares in partner["played"].items():
+                cells = [harness.percent(shares[k]) for k in ("0", "1", "2", "3", "none")]
+                lines.append(f"| {s} | " + " | ".join(cells) + " |")
         failures = partner["all"]["failures"]
         if failures:
             causes = ", ".join(f"{cause} {count}" for cause, count in sorted(failures.items()))

@@ -13,13 +13,14 @@ an episode's strategy mid-game (``set_strategy``), which the strategy-switch pro
   half). A nearest neighbour plays recorded, exact moves. One memory per strategy, because from the
   start state every strategy shares a joint memory would pick whichever strategy happens to be
   nearest. Gaussian noise from each episode's seed makes episodes of one strategy differ.
-- ``ScriptedPartner`` is the project's scripted demonstrator playing the human alone
-  (``experts.fetch_quest.ScriptedHuman``), closed-loop on the game, with noise seeds the dataset's
+- ``ScriptedPartner`` is the project's scripted demonstrator playing the human alone (the env's
+  ``experts.<env>.ScriptedHuman``), closed-loop on the game, with noise seeds the dataset's
   demonstrations never used (``check_unused_seeds``).
 """
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -30,7 +31,7 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from cogail_lerobot.data.expert import load_expert_data
 from cogail_lerobot.data.metadata import DatasetMetadata
 from cogail_lerobot.data.recipes import MAX_SPLITS, SEED_BLOCK
-from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim
+from cogail_lerobot.envs.simulators import FETCH_QUEST, Simulator, TrainingEnv
 
 PARTNER_KINDS = ("bc", "scripted")
 PARTNER_SEED_BASE = 1_000_000_000
@@ -83,6 +84,8 @@ class BcMemory:
     human_actions: torch.Tensor
     """(M, A_H) the human action recorded after each history."""
     episodes: list[int]
+    history: int
+    """Frames per history (K)."""
 
 
 def fit_bc_humans(
@@ -102,7 +105,7 @@ def fit_bc_humans(
             )
         samples = load_expert_data(dataset, episodes, history, with_labels=False).to(torch.device(device))
         human = samples.actions[:, : samples.actions.shape[1] // 2]
-        memories[strategy] = BcMemory(samples.obs, human, episodes)
+        memories[strategy] = BcMemory(samples.obs, human, episodes, history)
     return memories
 
 
@@ -121,16 +124,19 @@ class BcHuman:
         if missing:
             raise ValueError(f"No BC human was fitted for strategies {missing}; fitted: {sorted(memories)}.")
         self.memories = dict(memories)
+        first = next(iter(self.memories.values()))
+        self.history, self.human_dim = first.history, first.human_actions.shape[1]
+        """The K frames of history the engine keeps for it, and its action size."""
         self.strategies = np.array(strategies, dtype=np.int64)
-        self.noise = noise_std * episode_noise(seeds, max_steps).astype(np.float32)
+        self.noise = noise_std * episode_noise(seeds, max_steps, self.human_dim).astype(np.float32)
         self._rows = np.arange(len(self.strategies))
 
     def set_strategy(self, mask: np.ndarray, strategies: np.ndarray) -> None:
         """From the next step on, episodes where ``mask`` holds play ``strategies`` (N,)."""
         self.strategies = np.where(mask, strategies, self.strategies)
 
-    def act(self, sim: FetchQuestSim, obs: np.ndarray) -> np.ndarray:
-        actions = np.empty((len(obs), 2), dtype=np.float32)
+    def act(self, sim: Simulator, obs: np.ndarray) -> np.ndarray:
+        actions = np.empty((len(obs), self.human_dim), dtype=np.float32)
         for strategy, memory in self.memories.items():
             rows = self.strategies == strategy
             if rows.any():
@@ -142,29 +148,28 @@ class BcHuman:
 
 
 class ScriptedPartner:
-    """The scripted demonstrator's human (``experts.fetch_quest.ScriptedHuman``) as a ``Partner``."""
+    """The env's scripted demonstrator's human (``experts.<env>.ScriptedHuman``) as a ``Partner``."""
 
-    def __init__(self, strategies: np.ndarray, seeds: np.ndarray):
-        from cogail_lerobot.experts import fetch_quest
+    reads_simulation = True
+    """It reads the game itself, so a handover simulator must keep its scenes in this process."""
+    history = 1
 
-        human = getattr(fetch_quest, "ScriptedHuman", None)
-        if human is None:
-            raise ValueError(
-                "This version of cogail_lerobot.experts.fetch_quest has no ScriptedHuman, the scripted "
-                "demonstrator's human playing alone; evaluate with --partners bc only."
-            )
-        self.human = human(np.asarray(strategies, dtype=np.int64), np.asarray(seeds, dtype=np.int64))
+    def __init__(self, strategies: np.ndarray, seeds: np.ndarray, env: TrainingEnv = FETCH_QUEST):
+        experts = importlib.import_module(env.experts)
+        self.human = experts.ScriptedHuman(
+            np.asarray(strategies, dtype=np.int64), np.asarray(seeds, np.int64)
+        )
 
     @property
     def strategies(self) -> np.ndarray:
-        """(N,) strategy each episode plays now: a switch waits until the strategy is still open (no
-        diamond held, nobody in a pocket) and is dropped once a diamond is held."""
-        return self.human.strategies
+        """(N,) strategy each episode plays now: a switch waits (Fetch-Quest) or happens only while the
+        strategy is still open, and is dropped once it is not (a diamond held, the hammer offered)."""
+        return np.asarray(self.human.strategies)
 
     def set_strategy(self, mask: np.ndarray, strategies: np.ndarray) -> None:
         self.human.set_strategy(mask, strategies)
 
-    def act(self, sim: FetchQuestSim, obs: np.ndarray) -> np.ndarray:
+    def act(self, sim: Simulator, obs: np.ndarray) -> np.ndarray:
         return self.human.act(sim)
 
 
@@ -175,10 +180,11 @@ def make_partner(
     bc_memories: Mapping[int, BcMemory] | None = None,
     noise_std: float = 0.0,
     max_steps: int = 300,
+    env: TrainingEnv = FETCH_QUEST,
 ) -> BcHuman | ScriptedPartner:
-    """A partner of ``kind`` ("bc" or "scripted") for one batch of episodes."""
+    """A partner of ``kind`` ("bc" or "scripted") for one batch of episodes of ``env``."""
     if kind == "scripted":
-        return ScriptedPartner(strategies, seeds)
+        return ScriptedPartner(strategies, seeds, env)
     if kind == "bc":
         if bc_memories is None:
             raise ValueError("A BC partner needs the BC human memories (fit_bc_humans).")

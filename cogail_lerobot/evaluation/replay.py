@@ -177,26 +177,21 @@ def replay_evaluate(
 def scripted_replay_evaluate(
     demos: ReplayDemos, seeds: np.ndarray, hold_steps: int = 0, env_config: EnvConfig | None = None
 ) -> ReplayResult:
-    """Replay every demo's human actions against the scripted demonstrator's robot (Fetch-Quest).
+    """Replay every demo's human actions against the scripted demonstrator's robot of the demos' env.
 
     Demo i's robot plays the demo's strategy with noise seed ``seeds[i]``; with the demo's own seed it
-    replays the demo exactly, with one the dataset never used it is the reference described above.
+    replays the demo exactly, with one the dataset never used it is the reference described above. The
+    scripted handover robot reads the simulation, so the handover replays in this process.
     """
-    from cogail_lerobot.envs.simulators import FETCH_QUEST
-    from cogail_lerobot.experts.fetch_quest import ScriptedRobot
-
-    if demos.env is not FETCH_QUEST:
-        raise ValueError(
-            f"The scripted replay reference is Fetch-Quest's; these demos are {demos.env.name}'s."
-        )
     seeds = np.asarray(seeds, dtype=np.int64)
     if seeds.shape != (len(demos),):
         raise ValueError(f"Need one noise seed per demo ({len(demos)}), got shape {seeds.shape}.")
 
     def robot(sim, states, rows, real):
-        return ScriptedRobotSeat(ScriptedRobot(demos.strategies[rows], seeds[rows]))
+        return ScriptedRobotSeat.of(demos.env, demos.strategies[rows], seeds[rows])
 
-    return replay_with(demos, robot, FETCH_QUEST.action_dim // 2, hold_steps, env_config)
+    human_dim = demos.env.action_dim // 2
+    return replay_with(demos, robot, human_dim, hold_steps, env_config, in_process=True)
 
 
 def scripted_reference(
@@ -217,10 +212,12 @@ def replay_with(
     hold_steps: int = 0,
     env_config: EnvConfig | None = None,
     workers: int | None = None,
+    in_process: bool = False,
 ) -> ReplayResult:
     """Replay the demos in batches against the robot ``make_robot(sim, first_states, rows, real)`` seats
     for each batch: ``rows`` (N,) are the demos its episodes replay, of which the first ``real`` count (a
-    short last batch repeats its first demo in the spare episodes, which are never looked at)."""
+    short last batch repeats its first demo in the spare episodes, which are never looked at).
+    ``in_process``: the robot reads the simulation (see ``open_simulator``)."""
     if hold_steps < 0:
         raise ValueError(f"hold_steps must be >= 0, got {hold_steps}.")
     n = len(demos)
@@ -230,7 +227,7 @@ def replay_with(
     if n == 0:
         return result
     batch = replay_batch_size(demos.env, n, workers)
-    with open_simulator(demos.env, env_config, batch, None, replay=True) as sim:
+    with open_simulator(demos.env, env_config, batch, None, replay=True, in_process=in_process) as sim:
         for start in range(0, n, batch):
             rows = np.arange(start, min(start + batch, n))
             # A short last batch fills its spare episodes with its first demo and never looks at them.

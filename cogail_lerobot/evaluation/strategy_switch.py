@@ -1,18 +1,21 @@
 """``cogail eval strategy-switch``: the partner changes strategy mid-episode; does the robot follow?
 
 Each episode starts with the partner (by default the scripted human) playing strategy A and is asked to
-switch to strategy B at an event (``--switch.event``, by default ``first_door``: the first time a door
-opens, i.e. someone first stands on a button, the same phase of every strategy) or at a fixed step
-(``--switch.step``). The scripted human switches only while the
-strategy is still open (no diamond held, nobody in a pocket) and drops a switch once a diamond is held;
-an episode counts as switched from the step its partner actually plays B. The robot is never told: it
-can only notice through ψ, which reads the partner's actions. Three things say whether it followed:
+switch to strategy B at an event (``--switch.event``; by default the env's: in 2D-Fetch-Quest
+``first_door``, the first time a door opens, i.e. someone first stands on a button; in the handover
+``first_grasp``, the first time a hand holds the hammer, i.e. the giver has picked it up: the same
+phase of every strategy) or at a fixed step (``--switch.step``). The scripted human switches only while
+the strategy is still open (Fetch-Quest: no diamond held, nobody in a pocket; the handover: the hammer
+not yet offered or reached for) and drops a switch after that; an episode counts as switched from the
+step its partner actually plays B. The robot is never told: it can only notice through ψ, which reads
+the partner's actions (``--robot=scripted``: the scripted robot keeps playing A, the reference of a
+robot that does not follow; its control plays B). Three things say whether it followed:
 
 - **success after the switch**, beside a control that plays B from the start with the same noise
   seeds (what the robot manages when nothing changes);
-- **the robot's diamond**: under strategy s the robot fetches D(1 - s // 2), so where A and B give the
-  human different diamonds, the diamond the robot ends up holding says which strategy it followed;
-  where they differ in role, which agent picked up a diamond first says the same for the order;
+- **the robot's diamond** (Fetch-Quest): under strategy s the robot fetches D(1 - s // 2), so where A
+  and B give the human different diamonds, the diamond the robot ends up holding says which strategy it
+  followed; where they differ in role, which agent picked up a diamond first says the same for the order;
 - **ψ's code**: each step's code is assigned to the nearest strategy centroid of ψ's codes on the
   held-out demonstrations; the share of steps whose code sits with B after the switch (and with A
   before it) shows whether the robot's belief moved, and how fast (``switch_codes.png``).
@@ -30,16 +33,36 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cogail_lerobot.envs.handover.state import STATE_NAMES as HANDOVER_STATE_NAMES
+from cogail_lerobot.envs.simulators import FETCH_QUEST, HANDOVER, Simulator
 from cogail_lerobot.evaluation import harness
 from cogail_lerobot.evaluation.codes import demo_codes, load_demo_frames
 from cogail_lerobot.evaluation.interactive import HUMAN, ROBOT, InteractiveResult, play
 from cogail_lerobot.evaluation.metrics import seed_summary, success_summary
-from cogail_lerobot.evaluation.partner import add_partner_arguments, dataset_info, prepare_bc_humans
+from cogail_lerobot.evaluation.partner import (
+    add_partner_arguments,
+    dataset_info,
+    prepare_bc_humans,
+    scene_roles,
+)
 from cogail_lerobot.evaluation.partners import PARTNER_KINDS, check_unused_seeds, make_partner, partner_seeds
+from cogail_lerobot.rollouts.seats import ScriptedRobotSeat
 
 PROTOCOL = "strategy-switch"
-EVENTS = ("first_door",)
-DEFAULT_SWITCH_EVENT = "first_door"
+_GRASPS = [HANDOVER_STATE_NAMES.index(f"{agent}_grasp") for agent in ("human", "robot")]
+
+
+def _first_door(sim: Simulator) -> np.ndarray:
+    return sim.door_open.any(axis=0)
+
+
+def _first_grasp(sim: Simulator) -> np.ndarray:
+    return (sim.states()[:, _GRASPS] > 0.5).any(axis=1)
+
+
+EVENTS = {"first_door": (FETCH_QUEST, _first_door), "first_grasp": (HANDOVER, _first_grasp)}
+"""Switch events: the env each belongs to and (N,) whether it holds in the sim's current state."""
+DEFAULT_SWITCH_EVENTS = {FETCH_QUEST.name: "first_door", HANDOVER.name: "first_grasp"}
 OUTCOMES_FIGURE = "switch_outcomes.png"
 CODES_FIGURE = "switch_codes.png"
 STRATEGIES = (0, 1, 2, 3)
@@ -73,15 +96,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     when.add_argument(
         "--switch.event",
         dest="switch_event",
-        choices=EVENTS,
-        help=f"event at which the partner is asked to switch (default {DEFAULT_SWITCH_EVENT})",
+        choices=sorted(EVENTS),
+        help="event at which the partner is asked to switch (default: first_door in Fetch-Quest, "
+        "first_grasp in the handover)",
     )
     parser.add_argument("--window", type=int, default=40, help="steps either side of the switch in the plot")
     add_partner_arguments(parser)
 
 
 def main(argv: list[str] | None = None) -> int:
-    return harness.protocol_main(PROTOCOL, __doc__ or "", add_arguments, run, argv)
+    return harness.protocol_main(PROTOCOL, __doc__ or "", add_arguments, run, argv, robots=True)
 
 
 class Switcher:
@@ -96,8 +120,9 @@ class Switcher:
         if (step is None) == (event is None):
             raise ValueError("Switch either at a step or at an event.")
         if event is not None and event not in EVENTS:
-            raise ValueError(f"Unknown switch event {event!r}; choose one of {EVENTS}.")
+            raise ValueError(f"Unknown switch event {event!r}; choose one of {sorted(EVENTS)}.")
         self.partner, self.targets, self.step, self.event = partner, targets, step, event
+        self._happens = None if event is None else EVENTS[event][1]
         self.asked_step = np.full(len(targets), -1, dtype=np.int64)
         """(N,) step at which each episode's partner was asked to switch, -1 if it ended before."""
         self.switch_step = np.full(len(targets), -1, dtype=np.int64)
@@ -108,10 +133,7 @@ class Switcher:
         if t > 0:
             self._record(t - 1, self._active)
         self._active = active.copy()
-        if self.step is not None:
-            due = np.full(len(self.targets), t == self.step)
-        else:  # "first_door": someone stands on a button for the first time
-            due = sim.door_open.any(axis=0)
+        due = np.full(len(self.targets), t == self.step) if self.step is not None else self._happens(sim)
         due &= active & (self.asked_step < 0)
         if due.any():
             self.partner.set_strategy(due, self.targets)
@@ -141,18 +163,24 @@ def run(args: argparse.Namespace) -> str:
     """Play every pair switched and unswitched with every checkpoint; write the outputs; return a summary."""
     if args.episodes < 1:
         raise ValueError(f"--episodes must be at least 1, got {args.episodes}.")
+    dataset, root, metadata, heldout = harness.open_eval_dataset(args)
+    env = harness.dataset_env_of(dataset)
     step, event = args.switch_step, args.switch_event
     if step is None and event is None:
-        event = DEFAULT_SWITCH_EVENT
+        event = DEFAULT_SWITCH_EVENTS[env.name]
+    if event is not None and EVENTS[event][0] is not env:
+        raise ValueError(
+            f"--switch.event={event} is {EVENTS[event][0].name}'s; this dataset is {env.name}'s."
+        )
     if step is not None and not 0 < step < args.max_steps:
         raise ValueError(f"--switch.step must lie inside the episode, 1..{args.max_steps - 1}; got {step}.")
     pairs = args.pairs or [(a, b) for a in STRATEGIES for b in STRATEGIES if a != b]
     old = np.repeat([a for a, _ in pairs], args.episodes)
     new = np.repeat([b for _, b in pairs], args.episodes)
     pair_of = np.repeat(np.arange(len(pairs)), args.episodes)
+    roles = np.zeros(len(old), np.int64) if env.strategy_sets_role else scene_roles(len(old), args.episodes)
 
-    dataset, root, metadata, heldout = harness.open_eval_dataset(args)
-    policies = harness.load_policies(args.policy_paths, args.device)
+    policies = harness.load_robots(args, env)
     noise_seeds = {seed: partner_seeds(seed, len(old), args.partner_seed_base) for seed in args.seeds}
     check_unused_seeds(metadata, np.concatenate(list(noise_seeds.values())))
     bc_memories, bc_info = None, {}
@@ -163,30 +191,33 @@ def run(args: argparse.Namespace) -> str:
 
     def partner_for(strategies: np.ndarray, seed: int):
         return make_partner(
-            args.partner, strategies, noise_seeds[seed], bc_memories, args.bc_noise, args.max_steps
+            args.partner, strategies, noise_seeds[seed], bc_memories, args.bc_noise, args.max_steps, env
         )
 
     per_policy = []
     for loaded in policies:
         policy = loaded.policy
         centroids = None
-        if policy.model.psi is not None:
+        if policy is not None and policy.model.psi is not None:
             codes, labels = demo_codes(policy, demos)
             centroids = {int(s): codes[labels == s].mean(axis=0) for s in np.unique(labels)}
         runs = []
         for seed in args.seeds:
+            seeds = noise_seeds[seed]
+            episodes = {"env": env, "scene_seeds": seeds, "roles": roles, "max_steps": args.max_steps}
             partner = partner_for(old, seed)
             switcher = Switcher(partner, new, step=step, event=event)
             switched = play(
-                policy,
+                policy if policy is not None else ScriptedRobotSeat.of(env, old, seeds),
                 partner,
                 len(old),
-                max_steps=args.max_steps,
-                record_codes=True,
+                record_codes=policy is not None,
                 before_step=switcher,
                 strategies=new,
+                **episodes,
             )
-            control = play(policy, partner_for(new, seed), len(new), max_steps=args.max_steps, strategies=new)
+            control_robot = policy if policy is not None else ScriptedRobotSeat.of(env, new, seeds)
+            control = play(control_robot, partner_for(new, seed), len(new), strategies=new, **episodes)
             switcher.finish(switched.lengths)
             runs.append(SwitchRun(switched, control, switcher.asked_step, switcher.switch_step))
         entry = {**loaded.describe(), **analyse(runs, pairs, old, new, pair_of, centroids, args.window)}
@@ -199,6 +230,8 @@ def run(args: argparse.Namespace) -> str:
         "config": harness.config_of(args),
         "versions": harness.versions(),
         "dataset": dataset_info(root, metadata, args.split, heldout),
+        "env": env.name,
+        "robot": args.robot,
         "switch": {"step": step, "event": event},
         "pairs": [list(p) for p in pairs],
         "seeds": {
@@ -244,15 +277,18 @@ def analyse(
     control = np.concatenate([r.control.success for r in runs])
     switch_step = np.concatenate([r.switch_step for r in runs])
     asked = np.concatenate([r.asked_step for r in runs]) >= 0
-    diamond = np.concatenate([r.switched.robot_diamond for r in runs])
-    first = np.concatenate([r.switched.first_pick for r in runs])
     switched = switch_step >= 0
-    # Who picked up a diamond first: 1 = the robot (role 1), 0 = the human, -1 = neither did.
-    robot_first = (first[:, ROBOT] >= 0) & ((first[:, HUMAN] < 0) | (first[:, ROBOT] < first[:, HUMAN]))
-    human_first = (first[:, HUMAN] >= 0) & ~robot_first
-    order = np.where(robot_first, 1, np.where(human_first, 0, -1))
-    diamond_matters = old // 2 != new // 2
-    order_matters = old % 2 != new % 2
+    diamond, order = np.full(len(old), -1), np.full(len(old), -1)
+    diamond_matters = order_matters = np.zeros(len(old), dtype=bool)  # where no diamonds tell (handover)
+    if runs[0].switched.robot_diamond is not None:
+        diamond = np.concatenate([r.switched.robot_diamond for r in runs])
+        first = np.concatenate([r.switched.first_pick for r in runs])
+        # Who picked up a diamond first: 1 = the robot (role 1), 0 = the human, -1 = neither did.
+        robot_first = (first[:, ROBOT] >= 0) & ((first[:, HUMAN] < 0) | (first[:, ROBOT] < first[:, HUMAN]))
+        human_first = (first[:, HUMAN] >= 0) & ~robot_first
+        order = np.where(robot_first, 1, np.where(human_first, 0, -1))
+        diamond_matters = old // 2 != new // 2
+        order_matters = old % 2 != new % 2
 
     code_label = None
     if centroids is not None:

@@ -13,7 +13,7 @@ handle down once it is steady and closes; the giver opens, moves straight up and
 receiver pulls the hammer toward itself. Because the scripts live in the agents' own frames, the same
 script plays the giver (or the receiver) whichever arm it drives. Each script reads the simulation
 only (its hand, the hammer, the partner's hand and grasps), never the other script, so one arm
-(``ScriptedArm``; the human's over a batch of episodes: ``ScriptedHuman``) plays beside anything that
+(``ScriptedArm``; over a batch of episodes: ``ScriptedHuman``, ``ScriptedRobot``) plays beside anything that
 drives the other, a policy included.
 
 Per-episode variation, drawn from the episode's seed: both agents' speeds, the handover point, the
@@ -41,7 +41,7 @@ from cogail_lerobot.envs.handover.state import (
     arm_frames,
     rotation_vectors,
 )
-from cogail_lerobot.envs.handover.task import BASE_Y, HUMAN_ARM, HandoverTask, check_role
+from cogail_lerobot.envs.handover.task import BASE_Y, HUMAN_ARM, ROBOT_ARM, HandoverTask, check_role
 from cogail_lerobot.envs.handover.vector import HandoverVectorSim, worker_context
 
 TASK = TASK_DESCRIPTION
@@ -178,6 +178,8 @@ class _Script:
     """A phase machine that turns a view into one arm's action in its own frame."""
 
     phases: tuple[str, ...] = ()
+    open_phases: tuple[str, ...] = ()
+    """Phases before the script commits to its handover point (``ScriptedArm.open``)."""
 
     def __init__(self, style: Style, speed: float, noise: np.ndarray):
         self.style, self.speed, self.noise = style, speed, noise
@@ -211,6 +213,7 @@ class _Script:
 
 class _Giver(_Script):
     phases = ("reach", "descend", "close", "lift", "carry", "hold", "release", "up", "home")
+    open_phases = ("reach", "descend", "close", "lift", "carry")
 
     def __init__(self, style: Style, target: np.ndarray, noise: np.ndarray):
         super().__init__(style, style.giver_speed, noise)
@@ -277,6 +280,7 @@ class _Giver(_Script):
 
 class _Receiver(_Script):
     phases = ("wait", "reach", "track", "descend", "close", "take", "pull")
+    open_phases = ("wait", "reach")
 
     def __init__(self, style: Style, target: np.ndarray, noise: np.ndarray):
         super().__init__(style, style.receiver_speed, noise)
@@ -367,14 +371,25 @@ class ScriptedArm:
     """
 
     def __init__(self, task: HandoverTask, arm: int, strategy: int, style: Style, noise: np.ndarray):
-        self.task, self.arm = task, arm
+        self.task, self.arm, self.style = task, arm, style
         base_pos, base_rot = arm_frames(task)
         self.base_pos, self.rotation = base_pos[arm], base_rot[arm]
-        giver_target, receiver_target = handover_targets(task, strategy, style)
-        if arm == task.giver:
-            self.script: _Script = _Giver(style, giver_target, noise[:, 0])
+        self.gives = arm == task.giver
+        target = handover_targets(task, strategy, style)[0 if self.gives else 1]
+        if self.gives:
+            self.script: _Script = _Giver(style, target, noise[:, 0])
         else:
-            self.script = _Receiver(style, receiver_target, noise[:, 1])
+            self.script = _Receiver(style, target, noise[:, 1])
+
+    @property
+    def open(self) -> bool:
+        """The handover point can still change: the giver has not offered the hammer yet, or the
+        receiver has not started to close in on it."""
+        return self.script.phase in self.script.open_phases
+
+    def retarget(self, strategy: int) -> None:
+        """Carry the hammer to (or reach for) ``strategy``'s handover point from now on."""
+        self.script.target = handover_targets(self.task, strategy, self.style)[0 if self.gives else 1]
 
     def act(self, step: int) -> np.ndarray:
         """(7,) world-frame OSC_POSE deltas and gripper command of this arm at episode step ``step``."""
@@ -399,44 +414,78 @@ class ScriptedPair:
         return action
 
 
-class ScriptedHuman:
-    """The scripted demonstrator's human arm, reacting to whatever drives the robot's arm.
+class ScriptedAgent:
+    """One arm of the scripted demonstrator (``arm``), reacting to whatever drives the other arm.
 
     Episode e of a ``HandoverVectorSim(in_process=True)`` plays strategy ``strategies[e]`` with the
     variation ``seeds[e]`` draws for the demonstrator (``episode_style``); run in a simulator seeded so
-    that env e's scene is drawn from ``seeds[e]`` too, it is the human of ``play(env, strategy, role,
-    seed)``. Its script starts afresh with every episode and plays the giver or the receiver, as the
-    episode's role says.
+    that env e's scene is drawn from ``seeds[e]`` too, the human and the robot agent of one seed are the
+    pair of ``play(env, strategy, role, seed)``. Its script starts afresh with every episode and plays
+    the giver or the receiver, as the episode's role says.
     """
+
+    arm: int
 
     def __init__(self, strategies: Sequence[int], seeds: Sequence[int]):
         if len(strategies) != len(seeds):
             raise ValueError(
                 f"Got {len(strategies)} strategies but {len(seeds)} seeds; pass one seed per episode."
             )
-        self.strategies, self.seeds = _check_strategies(strategies), [int(s) for s in seeds]
+        self.strategies = np.array(_check_strategies(strategies), dtype=np.int64)
+        """(N,) strategy each episode plays now."""
+        self.seeds = [int(s) for s in seeds]
         self._arms: list[ScriptedArm | None] = [None] * len(seeds)
 
+    def set_strategy(self, mask: np.ndarray, strategies: np.ndarray) -> None:
+        """Episodes where ``mask`` holds play ``strategies`` (N,) from the next step on, if the handover
+        point is still open (the hammer not yet offered or reached for); otherwise the switch is dropped.
+        An episode not started yet starts with the new strategy."""
+        for e in np.flatnonzero(mask):
+            arm = self._arms[e]
+            if arm is None or arm.open:
+                self.strategies[e] = int(strategies[e])
+                if arm is not None:
+                    arm.retarget(self.strategies[e])
+
+    def reset(self, mask: np.ndarray) -> None:
+        """The episodes where ``mask`` holds start over (the simulator restarted them)."""
+        for e in np.flatnonzero(mask):
+            self._arms[e] = None
+
     def act(self, sim: HandoverVectorSim) -> np.ndarray:
-        """(N, 7) float32 world-frame action of the human's arm for the simulator's current state."""
+        """(N, 7) float32 world-frame action of the agent's arm for the simulator's current state."""
         envs = getattr(sim.envs, "envs", None)
         if envs is None:
             raise ValueError(
-                "The scripted handover human reads the simulations, which worker processes keep to "
-                "themselves; step it in a HandoverVectorSim(..., in_process=True)."
+                "The scripted handover agents read the simulations, which worker processes keep to "
+                "themselves; step them in a HandoverVectorSim(..., in_process=True)."
             )
         if len(envs) != len(self.seeds):
             raise ValueError(
-                f"The scripted human plays {len(self.seeds)} episodes but the simulator runs {len(envs)}."
+                f"The scripted agent plays {len(self.seeds)} episodes but the simulator runs {len(envs)}."
             )
         actions = np.empty((len(envs), ARM_ACTION_DIM), np.float32)
         for e, env in enumerate(envs):
             step = int(sim.steps[e])
             if step == 0 or self._arms[e] is None:
                 style, noise = episode_style(self.seeds[e], max(MAX_STEPS, sim.max_steps))
-                self._arms[e] = ScriptedArm(env.unwrapped.sim, HUMAN_ARM, self.strategies[e], style, noise)
+                self._arms[e] = ScriptedArm(
+                    env.unwrapped.sim, self.arm, int(self.strategies[e]), style, noise
+                )
             actions[e] = self._arms[e].act(step)
         return actions
+
+
+class ScriptedHuman(ScriptedAgent):
+    """The scripted demonstrator's human arm, reacting to whatever drives the robot's arm."""
+
+    arm = HUMAN_ARM
+
+
+class ScriptedRobot(ScriptedAgent):
+    """The scripted demonstrator's robot arm, reacting to whatever drives the human's arm."""
+
+    arm = ROBOT_ARM
 
 
 def play(env: HandoverEnv, strategy: int, role: int, seed: int, max_steps: int = MAX_STEPS) -> Episode:

@@ -159,10 +159,9 @@ def play_role_switch(
     policy.eval()
     try:
         played = play(
-            policy.role_policies[0],
+            PolicySeat(policy, told_roles=told_roles),
             ScriptedPartner(strategies, noise_seeds),
             n,
-            robot=PolicySeat(policy, told_roles=told_roles),
             strategies=strategies,
             recorders=[trace],
         )

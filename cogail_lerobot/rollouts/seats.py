@@ -8,6 +8,7 @@ evaluates the object a user loads, not a re-implementation of its forward pass.
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Protocol
 
@@ -21,7 +22,7 @@ from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
 from cogail_lerobot.policies.cogail_role_switch.modeling_cogail_role_switch import CogailRoleSwitchPolicy
 
 if TYPE_CHECKING:
-    from cogail_lerobot.envs.simulators import Simulator
+    from cogail_lerobot.envs.simulators import Simulator, TrainingEnv
 
 
 class RobotSeat(Protocol):
@@ -111,11 +112,20 @@ class PolicySeat:
 
 
 class ScriptedRobotSeat:
-    """The scripted demonstrator's robot (``experts.fetch_quest.ScriptedRobot``): it reads the game."""
+    """The scripted demonstrator's robot (the env's ``experts.<env>.ScriptedRobot``): it reads the game."""
+
+    reads_simulation = True
+    """A handover simulator must keep its scenes in this process for it."""
 
     def __init__(self, robot):
         self.robot = robot
         self.last: dict[str, np.ndarray] = {}
+
+    @classmethod
+    def of(cls, env: TrainingEnv, strategies: np.ndarray, seeds: np.ndarray) -> ScriptedRobotSeat:
+        """``env``'s scripted robot, episode e playing ``strategies[e]`` with noise seed ``seeds[e]``."""
+        experts = importlib.import_module(env.experts)
+        return cls(experts.ScriptedRobot(np.asarray(strategies, np.int64), np.asarray(seeds, np.int64)))
 
     def start(self, states: np.ndarray) -> None:
         pass

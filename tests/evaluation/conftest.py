@@ -30,13 +30,14 @@ def scripted_root(tmp_path: Path) -> Path:
 
 @pytest.fixture
 def make_checkpoint(tmp_path: Path) -> Callable[..., Path]:
-    """``make_checkpoint(name="ckpt", seed=0, cls=CogailAlpha1Config)``: an untrained co-policy saved as a
-    LeRobot ``pretrained_model`` folder (the protocols only need something that plays)."""
+    """``make_checkpoint(name="ckpt", seed=0, cls=CogailAlpha1Config, sizes=(10, 4))``: an untrained
+    co-policy of (state, joint action) ``sizes`` (default Fetch-Quest's) saved as a LeRobot
+    ``pretrained_model`` folder (the protocols only need something that plays)."""
 
-    def build(name: str = "ckpt", seed: int = 0, cls=CogailAlpha1Config) -> Path:
+    def build(name: str = "ckpt", seed: int = 0, cls=CogailAlpha1Config, sizes=(10, 4)) -> Path:
         config = cls(device="cpu", z_seed=0)
-        config.input_features = {OBS_STATE: PolicyFeature(type=FeatureType.STATE, shape=(10,))}
-        config.output_features = {ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(4,))}
+        config.input_features = {OBS_STATE: PolicyFeature(type=FeatureType.STATE, shape=(sizes[0],))}
+        config.output_features = {ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(sizes[1],))}
         torch.manual_seed(seed)
         path = tmp_path / name / PRETRAINED_MODEL_DIR
         get_policy_class(config.type)(config).save_pretrained(path)

@@ -137,3 +137,32 @@ def test_eval_lists_every_protocol_and_rejects_unknown_ones(capsys):
     assert all(name in listed for name in ("replay", "partner", "strategy-switch"))
     assert protocols.main(["nope"]) == 2
     assert "unknown protocol 'nope'" in capsys.readouterr().err
+
+
+def test_partner_protocol_seats_the_scripted_robot_as_the_reference(scripted_root, tmp_path):
+    out = tmp_path / "eval"
+    argv = ["partner", "--robot=scripted", f"--dataset.root={scripted_root}", "--episodes", "2"]
+    assert protocols.main([*argv, "--partners", "scripted", "--output_dir", str(out)]) == 0
+    results = json.loads((out / "results.json").read_text())
+    (robot,) = results["policies"]
+    assert (robot["path"], robot["type"]) == ("scripted", "scripted")
+    assert "skipped" in robot["diversity"] and "skipped" in robot["separability"]
+    # Its self-play is the scripted pair, and beside the scripted human it plays the partner's strategy.
+    assert robot["selfplay"]["success_rate"] == 1.0
+    played = robot["partners"]["scripted"]["played"]
+    assert all(shares[strategy] == 1.0 for strategy, shares in played.items())
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (["--robot=scripted", "--policy.path=x"], "drop --policy.path"),
+        ([], "--policy.path=CKPT (or --robot=scripted)"),
+    ],
+)
+def test_partner_protocol_needs_either_checkpoints_or_the_scripted_robot(
+    scripted_root, flags, message, capsys, tmp_path
+):
+    argv = ["partner", *flags, f"--dataset.root={scripted_root}", "--output_dir", str(tmp_path / "eval")]
+    assert protocols.main(argv) == 2
+    assert message in capsys.readouterr().err

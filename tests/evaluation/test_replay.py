@@ -10,7 +10,7 @@ import pytest
 
 from cogail_lerobot.data.recipes import build_dataset, load_recipe
 from cogail_lerobot.data.writer import load_split
-from cogail_lerobot.envs.simulators import FETCH_QUEST, HANDOVER
+from cogail_lerobot.envs.simulators import FETCH_QUEST
 from cogail_lerobot.evaluation import commands
 from cogail_lerobot.evaluation.replay import load_replay_demos, replay_evaluate, scripted_replay_evaluate
 from cogail_lerobot.gail import commands as train_commands
@@ -63,8 +63,6 @@ def test_scripted_robot_with_each_demos_own_seed_replays_the_demos_exactly(scrip
     assert not np.array_equal(other.lengths, result.lengths)
     with pytest.raises(ValueError, match="one noise seed per demo"):
         scripted_replay_evaluate(demos, demos.seeds[:1])
-    with pytest.raises(ValueError, match="Fetch-Quest's"):
-        scripted_replay_evaluate(dataclasses.replace(demos, env=HANDOVER), demos.seeds)
 
 
 def test_robot_that_repeats_the_demo_succeeds_on_every_demo_at_its_last_step(scripted):

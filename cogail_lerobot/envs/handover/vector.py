@@ -114,6 +114,22 @@ class HandoverVectorSim:
         self.steps[chosen] = 0
         return self._states.copy()
 
+    def reset_to_scenes(self, seeds: Sequence[int], roles: Sequence[int]) -> np.ndarray:
+        """Start env i's episode from the scene seed ``seeds[i]`` draws in role ``roles[i]``; returns the
+        (N, 28) first states. Later episodes continue each env's own stream."""
+        self.set_roles([int(r) for r in roles])
+        obs, info = self.envs.reset(seed=[int(s) for s in seeds])
+        if not np.array_equal(info["role"], roles):
+            raise RuntimeError(f"The handover workers started roles {info['role']} instead of {roles}.")
+        self._states = obs["agent_pos"].astype(np.float32)
+        self.roles[:] = info["role"]
+        self.steps[:] = 0
+        return self._states.copy()
+
+    def states(self) -> np.ndarray:
+        """(N, 28) states of the episodes now running (as ``FetchQuestSim.states``)."""
+        return self._states.copy()
+
     def set_roles(self, roles: RoleSetting) -> None:
         """Who gives in each env's episodes from its next reset on (0, 1 or ``None``: drawn per episode)."""
         per_env = _per_env(roles, self.num_envs)
