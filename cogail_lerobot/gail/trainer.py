@@ -54,8 +54,9 @@ from cogail_lerobot.gail.discriminator import Discriminator, discriminator_loss
 from cogail_lerobot.gail.losses import strategy_classifier_loss, strategy_reconstruction_loss, warm_start_loss
 from cogail_lerobot.gail.normalizer import ReturnScaler
 from cogail_lerobot.gail.optim_step import COMPILE_OPTIONS, OptimiserStep
-from cogail_lerobot.gail.rollout import EpisodeStreams, ExpertCodePrior, Rollout
+from cogail_lerobot.gail.rollout import EpisodeStreams, ExpertCodePrior, Rollout, StreamStep
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
+from cogail_lerobot.rollouts.engine import run_steps
 
 logger = logging.getLogger(__name__)
 
@@ -133,22 +134,19 @@ def collect_rollout(
     """
     device = policy.model.log_std.device
     n, obs_dim = streams.obs.shape
-    action_dim = policy.config.action_dim
-    rollout = Rollout.empty(steps, n, obs_dim, streams.z.shape[1], action_dim, device)
-    act = act or sample_actions
+    rollout = Rollout.empty(steps, n, obs_dim, streams.z.shape[1], policy.config.action_dim, device)
     truncations: list[tuple[int, np.ndarray, np.ndarray]] = []
-    for t in range(steps):
-        obs, z = rollout.obs[t], rollout.z[t]
-        obs.copy_(torch.from_numpy(streams.obs))
-        z.copy_(torch.from_numpy(streams.z))
-        noise = torch.randn((n, action_dim), generator=generator).to(device)
-        rollout.actions[t], rollout.log_probs[t], rollout.values[t] = act(policy, obs, z, noise)
-        step = streams.step(rollout.actions[t].cpu().numpy())
+
+    def record(t: int, step: StreamStep) -> None:
         rollout.success[t] = torch.from_numpy(step.success)
         rollout.failure[t] = torch.from_numpy(step.failure)
         rollout.truncated[t] = torch.from_numpy(step.truncated)
         if step.truncated.any():
             truncations.append((t, np.flatnonzero(step.truncated), step.final_obs))
+
+    run_steps(
+        streams, SamplingSeat(policy, streams, rollout, generator, act or sample_actions), steps, record
+    )
     obs, z = torch.from_numpy(streams.obs).to(device), torch.from_numpy(streams.z).to(device)
     rollout.last_value = policy.model.critic(obs, z).squeeze(-1)
     if truncations:
@@ -159,6 +157,35 @@ def collect_rollout(
         final_z = rollout.z[t_index, rows]
         rollout.bootstrap[t_index, rows] = policy.model.critic(final_obs, final_z).squeeze(-1)
     return rollout
+
+
+class SamplingSeat:
+    """The co-policy in training, in the engine's robot seat for self-play: both halves sampled around
+    the policy mean for each stream's z, written into the rollout step by step with their
+    log-probabilities and the critic's values."""
+
+    def __init__(
+        self,
+        policy: CogailPolicy,
+        streams: EpisodeStreams,
+        rollout: Rollout,
+        generator: torch.Generator,
+        act: Callable[..., tuple[Tensor, Tensor, Tensor]],
+    ):
+        self.policy, self.streams, self.rollout, self.generator = policy, streams, rollout, generator
+        self.sample = act
+        self.device = rollout.obs.device
+        self.t = 0
+
+    def act(self, sim, history: np.ndarray, human: np.ndarray | None) -> np.ndarray:
+        t, rollout = self.t, self.rollout
+        obs, z = rollout.obs[t], rollout.z[t]
+        obs.copy_(torch.from_numpy(history))
+        z.copy_(torch.from_numpy(self.streams.z))
+        noise = torch.randn(rollout.actions.shape[1:], generator=self.generator).to(self.device)
+        rollout.actions[t], rollout.log_probs[t], rollout.values[t] = self.sample(self.policy, obs, z, noise)
+        self.t += 1
+        return rollout.actions[t].cpu().numpy()
 
 
 def sample_actions(

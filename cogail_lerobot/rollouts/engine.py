@@ -8,6 +8,9 @@ play on unrecorded until every episode has ended, so the batch keeps its shape.
 
 What a protocol keeps (outcomes, failure reasons, codes, rerun frames, role traces) comes from
 recorders, which see every step; the loop itself is the same for all of them.
+
+``run_steps`` is the streaming form the trainer's rollouts use: self-play of episodes that outlive the
+call (an update's worth of steps at a time), each step handed to a recorder as the stream reports it.
 """
 
 from __future__ import annotations
@@ -117,3 +120,29 @@ def run_episodes(
         states.push(result.states, new_episode=result.done)
         robot.observe(result)
     return Outcome(success, played, ended_by.astype(str))
+
+
+class Stream[StreamResult](Protocol):
+    """N episodes that run on across calls (``gail.rollout.EpisodeStreams``): each keeps its history and
+    restarts itself, with whatever a new episode draws, inside ``step``."""
+
+    sim: Simulator
+
+    @property
+    def obs(self) -> np.ndarray:
+        """(N, K*S) current histories, newest frame last."""
+
+    def step(self, actions: np.ndarray) -> StreamResult:
+        """Apply (N, A) joint actions; what the step reports."""
+
+
+def run_steps[StreamResult](
+    streams: Stream[StreamResult],
+    robot: RobotSeat,
+    steps: int,
+    record: Callable[[int, StreamResult], None],
+) -> None:
+    """``steps`` self-play steps of the streams' episodes, handing ``record(t, result)`` every step's
+    report; the episodes go on from where they stand at the next call."""
+    for t in range(steps):
+        record(t, streams.step(robot.act(streams.sim, streams.obs, None)))

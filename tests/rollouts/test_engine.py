@@ -8,8 +8,9 @@ import pytest
 from cogail_lerobot.demo import SHIPPED_CHECKPOINT
 from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim
 from cogail_lerobot.experts.fetch_quest import demonstrate
+from cogail_lerobot.gail.rollout import EpisodeStreams
 from cogail_lerobot.policies.loading import load_policy
-from cogail_lerobot.rollouts.engine import Step, run_episodes
+from cogail_lerobot.rollouts.engine import Step, run_episodes, run_steps
 from cogail_lerobot.rollouts.seats import PolicySeat, ReplayedHuman
 
 
@@ -95,3 +96,25 @@ def test_a_policy_seat_plays_the_policy_select_action_and_keeps_its_code():
     assert policy.config.z_mode == configured and seat.last["z"].shape == (2, 2)
     with pytest.raises(AssertionError):
         np.testing.assert_array_equal(seat.last["z"], codes)  # with a human, ψ chose the code
+
+
+def test_streamed_steps_continue_across_calls_as_one_long_call():
+    def play(calls: list[int]) -> tuple[list[int], np.ndarray, np.ndarray]:
+        streams = EpisodeStreams(FetchQuestSim(2, max_steps=4), 1, 2, np.random.default_rng(0))
+        robot, ts, truncated = Replayer(np.full((1, 2, 2), 0.3, np.float32)), [], []
+
+        def record(t, step):
+            ts.append(t)
+            truncated.append(step.truncated.copy())
+
+        for steps in calls:
+            run_steps(streams, robot, steps, record)
+        return ts, np.array(truncated), streams.obs.copy()
+
+    ts, truncated, obs = play([3, 3])
+    assert ts == [0, 1, 2, 0, 1, 2]  # each call counts its own steps
+    long_ts, long_truncated, long_obs = play([6])
+    # The episodes ran on across the calls: the cap (4 steps) fell inside the second call, as in one call.
+    np.testing.assert_array_equal(truncated, long_truncated)
+    assert truncated[3].all() and not truncated[[0, 1, 2, 4, 5]].any()
+    np.testing.assert_array_equal(obs, long_obs)
