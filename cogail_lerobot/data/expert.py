@@ -2,7 +2,7 @@
 
 The whole split fits in memory (the default dataset is ~25k frames), so it is read once, column-wise,
 and every minibatch afterwards is an index into tensors. Histories are built the way LeRobot's delta
-indices plus the policy's ``history_from_batch`` build them (``data.history``): the K frames up to
+indices plus the policy's ``history_from_batch`` build them (``envs.history``): the K frames up to
 and including the current one, frames before the episode start zeroed, oldest first.
 """
 
@@ -16,8 +16,8 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.utils.constants import ACTION, OBS_STATE
 from torch import Tensor
 
-from cogail_lerobot.data.history import history_windows
 from cogail_lerobot.data.schema import STRATEGY_LABEL
+from cogail_lerobot.envs.history import history_windows
 from cogail_lerobot.envs.simulators import TRAINING_ENVS, TrainingEnv
 
 

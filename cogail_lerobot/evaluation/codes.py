@@ -17,8 +17,8 @@ import torch
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.utils.constants import ACTION, OBS_STATE
 
-from cogail_lerobot.data.history import history_windows
 from cogail_lerobot.data.schema import STRATEGY_LABEL
+from cogail_lerobot.envs.history import history_windows
 from cogail_lerobot.policies.cogail.modeling_cogail import OBS_STATE_IS_PAD, CogailPolicy
 
 

@@ -16,7 +16,8 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim, StateHistory
+from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim
+from cogail_lerobot.envs.history import StateHistory
 from cogail_lerobot.envs.simulators import Simulator
 
 logger = logging.getLogger(__name__)
@@ -168,7 +169,7 @@ class EpisodeStreams:
         sim.door_open[...] = state["door_open"]
         sim.held[...] = state["held"]
         sim.steps[...] = state["steps"]
-        self.history.buffer[...] = state["history"]
+        self.history.restore(state["history"])
         self.z[...] = state["z"]
 
 

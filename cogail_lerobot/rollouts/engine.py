@@ -21,7 +21,8 @@ from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
-from cogail_lerobot.envs.fetch_quest.simulator import StateHistory, StepResult
+from cogail_lerobot.envs.fetch_quest.simulator import StepResult
+from cogail_lerobot.envs.history import StateHistory
 from cogail_lerobot.rollouts.seats import HumanSeat, RobotSeat
 
 if TYPE_CHECKING:

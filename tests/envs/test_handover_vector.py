@@ -1,9 +1,10 @@
 import numpy as np
 import pytest
 
-from cogail_lerobot.envs.fetch_quest.simulator import StateHistory, StepResult
+from cogail_lerobot.envs.fetch_quest.simulator import StepResult
 from cogail_lerobot.envs.handover.state import ACTION_DIM, HISTORY, STATE_DIM, STATE_NAMES
 from cogail_lerobot.envs.handover.vector import HandoverVectorSim
+from cogail_lerobot.envs.history import StateHistory
 
 MAX_STEPS = 4
 GIVER_HANDLE_DZ = {0: STATE_NAMES.index("human_handle_dz"), 1: STATE_NAMES.index("robot_handle_dz")}

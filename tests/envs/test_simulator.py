@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim, StateHistory
+from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim
+from cogail_lerobot.envs.history import StateHistory
 
 
 def test_step_leaves_the_callers_actions_untouched():

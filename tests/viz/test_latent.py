@@ -6,8 +6,8 @@ import numpy as np
 import torch
 from lerobot.utils.constants import ACTION, OBS_STATE
 
-from cogail_lerobot.data.history import history_windows
 from cogail_lerobot.data.writer import open_dataset
+from cogail_lerobot.envs.history import history_windows
 from cogail_lerobot.policies import CogailAlpha1Config
 from cogail_lerobot.policies.cogail_alpha1.modeling_cogail_alpha1 import CogailAlpha1Policy
 from cogail_lerobot.policies.ma_gail.configuration_ma_gail import MaGailConfig

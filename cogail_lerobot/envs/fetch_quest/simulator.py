@@ -15,7 +15,6 @@ import numpy as np
 from cogail_lerobot.envs.fetch_quest.layout import (
     ACTION_LIMIT,
     DEFAULT_LEVEL,
-    HISTORY,
     MAX_STEPS,
     STATE_DIM,
     Level,
@@ -172,30 +171,3 @@ def _zone_table(level: Level, lo: int, hi: int) -> np.ndarray:
         + near(level.flags, _PICK_TENTHS).any(0) * _ON_FLAG
     )
     return zones.astype(np.uint8)
-
-
-class StateHistory:
-    """The last K frames of state per episode, zero-padded at episode start, newest last: (N, K*10)."""
-
-    def __init__(self, num_envs: int, history: int = HISTORY, state_dim: int = STATE_DIM):
-        self.state_dim = state_dim
-        self.buffer = np.zeros((num_envs, history * state_dim), dtype=np.float32)
-
-    def reset(self, states: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
-        """Start the history of all episodes (or the masked ones) from their first state."""
-        if mask is None:
-            self.buffer[:] = 0.0
-            self.buffer[:, -self.state_dim :] = states
-        else:
-            self.buffer[mask] = 0.0
-            self.buffer[mask, -self.state_dim :] = states[mask]
-        return self.buffer
-
-    def push(self, states: np.ndarray, new_episode: np.ndarray | None = None) -> np.ndarray:
-        """Append one frame; rows where ``new_episode`` is True restart from ``states``."""
-        d = self.state_dim
-        self.buffer[:, :-d] = self.buffer[:, d:]
-        self.buffer[:, -d:] = states
-        if new_episode is not None and new_episode.any():
-            self.reset(states, new_episode)
-        return self.buffer

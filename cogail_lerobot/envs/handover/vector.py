@@ -3,7 +3,7 @@
 MuJoCo steps one scene at a time, ~20 ms of it in robosuite's Python controller, so the batch is spread
 over processes with gymnasium's ``AsyncVectorEnv``: one env per process, one process per core. Finished
 episodes reset themselves inside ``step`` (gymnasium's same-step autoreset), as ``FetchQuestSim``'s do,
-and the GAIL trainer can drive either simulator; ``StateHistory`` of the 2D simulator keeps the K-frame
+and the GAIL trainer can drive either simulator; ``envs.history.StateHistory`` keeps the K-frame
 histories of these states as well.
 """
 

@@ -21,6 +21,7 @@ from torch import Tensor, nn
 from torch.distributions import Normal
 
 from cogail_lerobot.data.schema import STRATEGY_LABEL
+from cogail_lerobot.envs.history import history_windows
 from cogail_lerobot.lerobot_compat import NamedWeightFileErrors
 from cogail_lerobot.policies.cogail.configuration_cogail import OBS_HUMAN_ACTION, CogailConfig
 
@@ -105,11 +106,16 @@ class CogailPolicy(NamedWeightFileErrors, PreTrainedPolicy):
                 f"The batch size changed from {self._history[-1].shape[0]} to {state.shape[0]} within an "
                 f"episode; call policy.reset() when the environments reset."
             )
-        if not self._history:
-            self._history.extend(torch.zeros_like(state) for _ in range(self.config.history - 1))
         # A copy: callers may hand in a view of a buffer they overwrite on the next step.
         self._history.append(state.clone())
-        return torch.cat(list(self._history), dim=1)
+        # The episode's last (up to K) frames, each row's consecutive: frame j of a row is frame j of the
+        # window's episode, and the window zeroes whatever lies before the first.
+        batch, seen = state.shape[0], len(self._history)
+        frames = torch.stack(list(self._history), dim=1).flatten(0, 1)
+        frame_index = torch.arange(seen, device=state.device).repeat(batch)
+        rows = torch.arange(batch, device=state.device) * seen + seen - 1
+        windows, _ = history_windows(frames, self.config.history, frame_index, rows)
+        return windows.flatten(1)
 
     @torch.no_grad()
     def select_action(self, batch: dict[str, Tensor]) -> Tensor:
