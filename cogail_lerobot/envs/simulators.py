@@ -3,9 +3,10 @@
 Both envs offer one interface: ``reset(mask) -> (N, S)`` states and ``step(actions (N, A)) -> StepResult``,
 where a finished episode resets itself inside ``step``; ``FetchQuestSim`` runs in-process,
 ``HandoverVectorSim`` one worker process per episode. A ``TrainingEnv`` builds one from the run's env
-config and says what else differs between the envs: the dataset shapes it needs, how a replayed demo's
-first scene is set up again, and how many episodes replay at once. (Whether the episodes in flight can
-be saved for an exact resume is ``EpisodeStreams.resumes_exactly``.)
+config and says what else differs between the envs: the dataset's feature names and rate, how a
+replayed demo's first scene is set up again, how many episodes replay at once, and who its scripted
+demonstrators are. (Whether the episodes in flight can be saved for an exact resume is
+``EpisodeStreams.resumes_exactly``.) ``ENVS`` names every env by its short name.
 """
 
 from __future__ import annotations
@@ -19,7 +20,9 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 from lerobot.envs.configs import EnvConfig
 
+from cogail_lerobot.envs import handover
 from cogail_lerobot.envs.fetch_quest import layout as fetch_layout
+from cogail_lerobot.envs.fetch_quest.gym_env import FPS as FETCH_QUEST_FPS
 from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim, StepResult
 from cogail_lerobot.envs.handover import state as handover_state
 
@@ -43,16 +46,25 @@ class Simulator(Protocol):
 
 @dataclass(frozen=True)
 class TrainingEnv:
-    """One env as the trainer and the replay evaluation see it."""
+    """One env as the trainer, the evaluation protocols and the rollout recordings see it."""
 
     name: str
-    """Short name (``env=<name>`` of ``cogail train``)."""
+    """Short name (``env=<name>`` of ``cogail train``, ``--env`` of ``cogail viz rollout``)."""
+    title: str
+    """What reports and recordings call it."""
     env_type: str
     """LeRobot env type (``--env.type``)."""
     robot_type: str
     """``robot_type`` of the datasets the project's recipes write for this env."""
-    state_dim: int
-    action_dim: int
+    state_names: tuple[str, ...]
+    action_names: tuple[str, ...]
+    """Names of the per-frame state and of the joint action (the human's half first)."""
+    fps: float
+    """Control rate, and so the rate of its datasets and recordings."""
+    max_steps: int
+    """Default episode cap."""
+    task: str
+    """Task text of its datasets."""
     recipe: str
     """Recipe of the env's default dataset, named in error messages."""
     make: Callable[[EnvConfig | None, int, int | None, bool, bool], Simulator]
@@ -76,6 +88,14 @@ class TrainingEnv:
     human_hold_columns: tuple[int, ...] = ()
     """Columns of the human action that keep their last value while the human holds still (the gripper
     command: a zero would half-open a closed hand); the others are zero."""
+
+    @property
+    def state_dim(self) -> int:
+        return len(self.state_names)
+
+    @property
+    def action_dim(self) -> int:
+        return len(self.action_names)
 
 
 @contextmanager
@@ -140,10 +160,14 @@ def _handover_scenes(sim: HandoverVectorSim, seeds: np.ndarray, roles: np.ndarra
 
 FETCH_QUEST = TrainingEnv(
     name="fetch_quest",
+    title="2D-Fetch-Quest",
     env_type=FETCH_QUEST_ENV,
     robot_type="cogail_fetch_quest",
-    state_dim=fetch_layout.STATE_DIM,
-    action_dim=len(fetch_layout.ACTION_NAMES),
+    state_names=tuple(fetch_layout.STATE_NAMES),
+    action_names=tuple(fetch_layout.ACTION_NAMES),
+    fps=FETCH_QUEST_FPS,
+    max_steps=fetch_layout.MAX_STEPS,
+    task=fetch_layout.TASK,
     recipe="fetch_quest",
     make=_fetch_sim,
     start_scenes=_fetch_scenes,
@@ -155,10 +179,14 @@ FETCH_QUEST = TrainingEnv(
 )
 HANDOVER = TrainingEnv(
     name="handover",
+    title="the robosuite handover",
     env_type=HANDOVER_ENV,
     robot_type="cogail_handover_panda",
-    state_dim=handover_state.STATE_DIM,
-    action_dim=handover_state.ACTION_DIM,
+    state_names=tuple(handover_state.STATE_NAMES),
+    action_names=tuple(handover_state.ACTION_NAMES),
+    fps=handover.FPS,
+    max_steps=handover.MAX_STEPS,
+    task=handover.TASK_DESCRIPTION,
     recipe="handover",
     make=_handover_sim,
     start_scenes=_handover_scenes,
@@ -170,8 +198,17 @@ HANDOVER = TrainingEnv(
     "high right",
     human_hold_columns=(handover_state.ARM_ACTIONS.index("gripper"),),
 )
-TRAINING_ENVS = {env.env_type: env for env in (FETCH_QUEST, HANDOVER)}
+ENVS = {env.name: env for env in (FETCH_QUEST, HANDOVER)}
+"""The project's envs, by short name."""
+TRAINING_ENVS = {env.env_type: env for env in ENVS.values()}
 """The envs the trainer simulates, by LeRobot env type."""
+
+
+def env_named(name: str) -> TrainingEnv:
+    """The env of short name ``name`` (``--env`` of the viz commands)."""
+    if name not in ENVS:
+        raise ValueError(f"Unknown env {name!r}; choose one of {tuple(ENVS)}.")
+    return ENVS[name]
 
 
 def training_env(env_cfg: EnvConfig | None) -> TrainingEnv:

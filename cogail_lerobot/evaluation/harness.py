@@ -115,13 +115,12 @@ def load_robots(args: argparse.Namespace, env: TrainingEnv) -> list[LoadedPolicy
 def load_policies(paths: list[Path], device: str, env: TrainingEnv | None = None) -> list[LoadedPolicy]:
     """Each checkpoint as a co-policy that can play ``env`` (default: 2D-Fetch-Quest)."""
     from cogail_lerobot.envs.simulators import FETCH_QUEST
-    from cogail_lerobot.evaluation.interactive import check_policy
-    from cogail_lerobot.policies.loading import load_policy
+    from cogail_lerobot.policies.loading import check_co_policy, load_policy
 
     loaded = []
     for path in paths:
         policy = load_policy(path, device)
-        check_policy(policy, env or FETCH_QUEST, str(path))
+        check_co_policy(policy, env or FETCH_QUEST, str(path))
         train_config = path / "train_config.json"
         seed = json.loads(train_config.read_text()).get("seed") if train_config.is_file() else None
         loaded.append(LoadedPolicy(path, policy, seed))

@@ -266,21 +266,3 @@ def tells_played_strategy(env: TrainingEnv) -> bool:
     """Whether an episode's end in ``env`` says which strategy the robot played
     (``InteractiveResult.played_strategy``): Fetch-Quest's diamonds do, the handover's end does not."""
     return env is FETCH_QUEST
-
-
-def check_policy(policy: object, env: TrainingEnv, where: str) -> CogailPolicy:
-    """The policy, after making sure it is a co-policy that reads ``env``'s raw states and actions."""
-    if not isinstance(policy, CogailPolicy):
-        raise ValueError(
-            f"{where} is a {type(policy).__name__}; the interactive protocols drive Co-GAIL co-policies "
-            "(types cogail, cogail_alpha1, ma_gail, cogail_bc)."
-        )
-    config = policy.config
-    if (config.state_dim, config.action_dim) != (env.state_dim, env.action_dim):
-        raise ValueError(
-            f"{where} reads {config.state_dim}-D states and acts {config.action_dim}-D; {env.name} has "
-            f"{env.state_dim}-D states and {env.action_dim}-D joint actions. Pass a checkpoint trained on "
-            f"{env.name} data."
-        )
-    config.check_raw_units(where)
-    return policy

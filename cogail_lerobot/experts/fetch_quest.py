@@ -35,10 +35,9 @@ from functools import cache
 import numpy as np
 
 from cogail_lerobot.data.episode import Episode
-from cogail_lerobot.envs.fetch_quest.layout import DEFAULT_LEVEL, MAX_STEPS
+from cogail_lerobot.envs.fetch_quest.layout import DEFAULT_LEVEL, MAX_STEPS, TASK
 from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim
 
-TASK = "Fetch both diamonds and meet at opposite flags"
 NUM_STRATEGIES = 4
 HUMAN, ROBOT = 0, 1
 

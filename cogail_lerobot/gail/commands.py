@@ -119,7 +119,7 @@ def _print_help(argv: list[str]) -> None:
         "envs (each with its own budgets; settings and network sizes come before the budget):",
     ]
     for name, env in ENVS.items():
-        lines.append(f"  {name:<16}--env.type={env.env_type}, dataset recipe {env.recipe}")
+        lines.append(f"  {name:<16}--env.type={env.env.env_type}, dataset recipe {env.env.recipe}")
         if env.settings or env.policy:
             lines.append(f"  {'':<16}{shorthands(env.settings)} {shorthands(env.policy, 'policy.')}")
         lines += [f"    budget={budget:<9}{shorthands(flags)}" for budget, flags in env.budgets.items()]

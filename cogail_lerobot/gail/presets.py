@@ -23,7 +23,7 @@ from pathlib import Path
 
 import yaml
 
-from cogail_lerobot.envs.simulators import FETCH_QUEST_ENV, HANDOVER_ENV
+from cogail_lerobot.envs.simulators import FETCH_QUEST, HANDOVER, TrainingEnv
 from cogail_lerobot.resources import resource
 
 POLICY_PRESETS_DIR = resource("policies")
@@ -32,12 +32,10 @@ POLICY_PRESETS_DIR = resource("policies")
 
 @dataclass(frozen=True)
 class EnvPreset:
-    """What ``env=<name>`` selects."""
+    """What ``env=<name>`` selects: the env (its ``--env.type`` and the recipe of its demonstrations) and
+    how the trainer runs in it."""
 
-    env_type: str
-    """LeRobot env type (``--env.type``)."""
-    recipe: str
-    """Dataset recipe of its demonstrations."""
+    env: TrainingEnv
     budgets: dict[str, dict]
     """Budget name -> shorthands (``key: value`` as on the command line; ``dataset`` names a recipe)."""
     settings: dict = field(default_factory=dict)
@@ -97,11 +95,10 @@ HANDOVER_BUDGETS: dict[str, dict] = {
 
 HANDOVER_NETWORKS = [64, 128, 128, 64]
 
-ENVS = {
-    "fetch_quest": EnvPreset(env_type=FETCH_QUEST_ENV, recipe="fetch_quest", budgets=BUDGETS),
-    "handover": EnvPreset(
-        env_type=HANDOVER_ENV,
-        recipe="handover",
+_PRESETS = (
+    EnvPreset(FETCH_QUEST, budgets=BUDGETS),
+    EnvPreset(
+        HANDOVER,
         budgets=HANDOVER_BUDGETS,
         settings={
             "env.role": None,  # drawn per episode: the datasets demonstrate both roles
@@ -113,7 +110,9 @@ ENVS = {
         },
         policy={"actor_hidden": HANDOVER_NETWORKS, "critic_hidden": HANDOVER_NETWORKS},
     ),
-}
+)
+ENVS = {preset.env.name: preset for preset in _PRESETS}
+"""``env=<name>`` -> its preset."""
 
 DEFAULT_FLAGS = ["--policy.push_to_hub=false"]
 """Defaults that differ from lerobot-train's: nothing is pushed unless asked for (--policy.push_to_hub=true
@@ -162,11 +161,11 @@ def expand_short_form(args: list[str]) -> list[str]:
         if chosen["env"] not in ENVS:
             raise ValueError(f"Unknown env {chosen['env']!r}; available: {', '.join(ENVS)}.")
         env = ENVS[chosen["env"]]
-        expanded.append(f"--env.type={env.env_type}")
+        expanded.append(f"--env.type={env.env.env_type}")
         expanded += _flags(env.settings)
     recipe_name = chosen["dataset"]
     if chosen["budget"] is not None:
-        budgets = ENVS["fetch_quest"].budgets if env is None else env.budgets
+        budgets = ENVS[FETCH_QUEST.name].budgets if env is None else env.budgets
         if chosen["budget"] not in budgets:
             raise ValueError(f"Unknown budget {chosen['budget']!r}; choose one of {', '.join(budgets)}.")
         budget = dict(budgets[chosen["budget"]])
@@ -181,7 +180,7 @@ def expand_short_form(args: list[str]) -> list[str]:
         else:
             check_checkpoint_type(warm_start, fields["type"], chosen["policy"])
     if env is not None:
-        recipe_name = recipe_name or env.recipe
+        recipe_name = recipe_name or env.env.recipe
     if recipe_name is not None:
         recipe = load_recipe(recipe_name)
         expanded += [f"--dataset.repo_id={recipe.repo_id}", f"--dataset_recipe={recipe_name}"]

@@ -28,11 +28,11 @@ if TYPE_CHECKING:
     from cogail_lerobot.viz.scenes import Scene
 
 EXIT_BAD_INPUT = 2
-ROLLOUT_ENVS = ("fetch_quest", "handover")
-"""Environments rollouts can run in."""
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from cogail_lerobot.envs.simulators import ENVS, FETCH_QUEST
+
     parser = argparse.ArgumentParser(
         prog="cogail viz",
         description="Record dataset episodes, policy rollouts and the strategy space for rerun.",
@@ -65,7 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_policy(rollout)
     rollout.add_argument(
-        "--env", default=ROLLOUT_ENVS[0], choices=ROLLOUT_ENVS, help="environment (default: %(default)s)"
+        "--env", default=FETCH_QUEST.name, choices=tuple(ENVS), help="environment (default: %(default)s)"
     )
     rollout.add_argument(
         "--partner",

@@ -47,14 +47,13 @@ from lerobot.utils.constants import TRAINING_STATE_DIR
 from safetensors.torch import load_file
 from torch import nn
 
-from cogail_lerobot.envs import handover
-from cogail_lerobot.envs.fetch_quest.gym_env import FPS
-from cogail_lerobot.envs.fetch_quest.layout import ACTION_NAMES, MAX_STEPS, STATE_NAMES
+from cogail_lerobot.envs.fetch_quest.layout import MAX_STEPS
 from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim
-from cogail_lerobot.envs.handover import state as handover_state
-from cogail_lerobot.experts.fetch_quest import TASK, ScriptedHuman
+from cogail_lerobot.envs.simulators import env_named
+from cogail_lerobot.experts.fetch_quest import ScriptedHuman
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy, uniform_codes
 from cogail_lerobot.policies.cogail_role_switch.modeling_cogail_role_switch import CogailRoleSwitchPolicy
+from cogail_lerobot.policies.loading import check_co_policy
 from cogail_lerobot.rollouts.engine import Outcome, Step, run_episodes
 from cogail_lerobot.rollouts.seats import PolicySeat, ReplayedHuman
 from cogail_lerobot.viz.blueprint import SCENE, episode_layout, episodes_blueprint
@@ -85,29 +84,6 @@ ROLE_GROUP = "role_detector"
 ROLLOUT_SERIES = ((ACTION_GROUP, "action"), (LATENT_GROUP, "z and ψ's estimate"), (REWARD_GROUP, "reward"))
 PARTNER_SERIES = (PARTNER_GROUP, "partner's strategy")
 ROLE_SERIES = (ROLE_GROUP, "role detector: p(role), acting and true role")
-
-
-@dataclass(frozen=True)
-class RolloutEnv:
-    """What a rollout needs to know of one task: its sizes, names and rate."""
-
-    title: str
-    state_names: tuple[str, ...]
-    action_names: tuple[str, ...]
-    fps: float
-    max_steps: int
-
-
-ROLLOUT_ENVS: dict[str, RolloutEnv] = {
-    "fetch_quest": RolloutEnv("2D-Fetch-Quest", tuple(STATE_NAMES), tuple(ACTION_NAMES), FPS, MAX_STEPS),
-    "handover": RolloutEnv(
-        "the robosuite handover",
-        tuple(handover_state.STATE_NAMES),
-        tuple(handover_state.ACTION_NAMES),
-        handover.FPS,
-        handover.MAX_STEPS,
-    ),
-}
 
 
 @dataclass
@@ -148,37 +124,12 @@ class RolloutEpisode:
         return len(self.actions)
 
 
-def check_env(env: str) -> RolloutEnv:
-    if env not in ROLLOUT_ENVS:
-        raise ValueError(f"Unknown env {env!r}; choose one of {tuple(ROLLOUT_ENVS)}.")
-    return ROLLOUT_ENVS[env]
-
-
 def check_policy(
     policy: nn.Module, where: str, env: str = "fetch_quest"
 ) -> CogailPolicy | CogailRoleSwitchPolicy:
     """The policy, after making sure it is a co-policy (or a role switch over co-policies) that reads
     ``env``'s raw states and actions."""
-    task = check_env(env)
-    if isinstance(policy, CogailRoleSwitchPolicy):
-        for role, part in enumerate(policy.role_policies):
-            check_policy(part, f"{where} (role policy {role})", env)
-        return policy
-    if not isinstance(policy, CogailPolicy):
-        raise ValueError(
-            f"{where} is a {type(policy).__name__}; rollouts drive Co-GAIL co-policies (types cogail, "
-            "cogail_alpha1, ma_gail, cogail_bc) and role switches over them (cogail_role_switch)."
-        )
-    config = policy.config
-    sizes = (len(task.state_names), len(task.action_names))
-    if (config.state_dim, config.action_dim) != sizes:
-        raise ValueError(
-            f"{where} reads {config.state_dim}-D states and acts {config.action_dim}-D, but {task.title} "
-            f"has {sizes[0]}-D states and {sizes[1]}-D joint actions; pass a checkpoint trained on "
-            f"{task.title} data, or the --env it was trained in."
-        )
-    config.check_raw_units(where)
-    return policy
+    return check_co_policy(policy, env_named(env), where, role_switch=True)
 
 
 def find_discriminator(policy_path: Path) -> Path | None:
@@ -304,7 +255,7 @@ def run_rollouts(
     ``seed + e``, strategy ``strategies[e % len(strategies)]``, default cycling over all four).
     ``max_steps`` defaults to the env's episode cap; ``role`` (who gives, except in replays, which take
     each demo's) and ``hard_reset`` (a new hammer size per episode) are the handover's."""
-    max_steps = check_env(env).max_steps if max_steps is None else max_steps
+    max_steps = env_named(env).max_steps if max_steps is None else max_steps
     if max_steps < 1:
         raise ValueError(f"--max_steps must be at least 1, got {max_steps}.")
     if partner not in PARTNERS:
@@ -527,7 +478,7 @@ def log_rollout(
     env: str = "fetch_quest",
 ) -> None:
     """Everything of one rollout episode under ``rollout_<index>/``."""
-    scene, action_names = SCENES[env], check_env(env).action_names
+    scene, action_names = SCENES[env], env_named(env).action_names
     prefix = rollout_prefix(index)
     frames = np.arange(len(episode.states))
     scene_times = frame_times(frames, frames / fps)
@@ -577,15 +528,6 @@ def log_table(rec: rr.RecordingStream, path: str, role: int) -> None:
     )
 
 
-def _task_text(env: str) -> str:
-    if env == "handover":
-        # Imported here: the handover env module loads robosuite.
-        from cogail_lerobot.envs.handover.env import TASK_DESCRIPTION
-
-        return TASK_DESCRIPTION
-    return TASK
-
-
 def record_rollouts(
     episodes: Sequence[RolloutEpisode],
     output: Output,
@@ -596,8 +538,8 @@ def record_rollouts(
 ) -> None:
     """Record ``episodes`` of ``env`` to ``output``; ``describe`` (policy, partner, ...) heads every
     episode's table. ``fps`` defaults to the env's control rate."""
-    fps = check_env(env).fps if fps is None else fps
-    scene, task = SCENES[env], _task_text(env)
+    fps = env_named(env).fps if fps is None else fps
+    scene, task = SCENES[env], env_named(env).task
     titles = [f"rollout {i}{_partner_title(e)}" for i, e in enumerate(episodes)]
     tabs = [
         episode_layout(rollout_prefix(i), title, scene, _series(e))

@@ -24,6 +24,8 @@ LEVEL = """\
 **********"""
 
 NUM_COLS = NUM_ROWS = 10
+TASK = "Fetch both diamonds and meet at opposite flags"
+"""The task text of the project's Fetch-Quest datasets."""
 MAX_STEPS = 300
 """Episode cap: the original ends an episode once more than 300 steps were applied."""
 ACTION_LIMIT = 0.9

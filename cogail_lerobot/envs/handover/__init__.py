@@ -11,6 +11,9 @@ FPS = 20
 """Control rate of the arms (robosuite's default), and so the dataset and video rate."""
 MAX_STEPS = 300
 """Default episode cap: 15 s at 20 Hz."""
+TASK_DESCRIPTION = (
+    "Hand the hammer over: the giver lifts it off the table and the receiver takes it by the handle."
+)
 
 
 def register_gym_env() -> None:

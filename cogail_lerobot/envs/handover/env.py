@@ -16,13 +16,10 @@ import numpy as np
 from gymnasium import spaces
 from robosuite.utils.binding_utils import MjRenderContextOffscreen
 
-from cogail_lerobot.envs.handover import FPS
+from cogail_lerobot.envs.handover import FPS, TASK_DESCRIPTION
 from cogail_lerobot.envs.handover.state import ACTION_DIM, ACTION_NAMES, STATE_DIM, frame_state
 from cogail_lerobot.envs.handover.task import HOLD_STEPS, ROLES, HandoverTask, check_role
 
-TASK_DESCRIPTION = (
-    "Hand the hammer over: the giver lifts it off the table and the receiver takes it by the handle."
-)
 RENDER_SIZE = (480, 640)
 RENDER_CAMERA = "frontview"
 
