@@ -33,6 +33,7 @@ a scripted Fetch-Quest human's strategy % 2).
 
 from __future__ import annotations
 
+import importlib
 import json
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -284,8 +285,8 @@ def run_rollouts(
     try:
         # A handover episode with a partner starts from the scene of the partner's seed, as the
         # demonstrations did (a replayed demo: its own scene); Fetch-Quest has one layout.
-        with_scenes = seeds is not None and env == "handover"
-        first = _demo_scenes(sim, seeds, roles) if with_scenes else sim.reset()
+        scenes = env_named(env).start_scenes
+        first = sim.reset() if seeds is None else scenes(sim, seeds, np.asarray(roles, dtype=np.int64))
         episodes = play_rollouts(policy, sim, players, first, seed, discriminator, max_steps)
     finally:
         # The handover's workers are processes that must be ended; FetchQuestSim holds nothing to close.
@@ -315,11 +316,8 @@ def _scripted_partner(
     env: str, n: int, seeds: np.ndarray, strategies: Sequence[int] | None
 ) -> ScriptedPartner:
     """The env's scripted human for ``n`` episodes, strategies cycled over ``strategies`` (default: all)."""
-    if env == "handover":
-        # Imported here: the handover's demonstrators load robosuite.
-        from cogail_lerobot.experts import handover as experts
-    else:
-        from cogail_lerobot.experts import fetch_quest as experts
+    # Imported here: the handover's demonstrators load robosuite.
+    experts = importlib.import_module(env_named(env).experts)
     chosen = list(range(experts.NUM_STRATEGIES)) if strategies is None else list(strategies)
     return ScriptedPartner(
         experts.ScriptedHuman(np.array([chosen[e % len(chosen)] for e in range(n)]), seeds)
@@ -338,13 +336,6 @@ def _make_sim(
             n, roles=roles, max_steps=max_steps, hard_reset=hard_reset, in_process=in_process
         )
     return FetchQuestSim(n, max_steps=max_steps)
-
-
-def _demo_scenes(sim: HandoverVectorSim, seeds: np.ndarray, roles: Sequence[int]) -> np.ndarray:
-    """The handover scenes a demonstrator starts from with these roles and seeds."""
-    from cogail_lerobot.envs.simulators import HANDOVER
-
-    return HANDOVER.start_scenes(sim, seeds, np.asarray(roles, dtype=np.int64))
 
 
 def co_policy(policy: CogailPolicy | CogailRoleSwitchPolicy) -> CogailPolicy:
