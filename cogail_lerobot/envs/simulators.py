@@ -3,9 +3,10 @@
 Both envs offer one interface: ``reset(mask) -> (N, S)`` states and ``step(actions (N, A)) -> StepResult``,
 where a finished episode resets itself inside ``step``; ``FetchQuestSim`` runs in-process,
 ``HandoverVectorSim`` one worker process per episode. A ``TrainingEnv`` builds one from the run's env
-config and says what else differs between the envs: the dataset shapes it needs, how a replayed demo's
-first scene is set up again, and how many episodes replay at once. (Whether the episodes in flight can
-be saved for an exact resume is ``EpisodeStreams.resumes_exactly``.)
+config and says what else differs between the envs: the dataset's feature names and rate, how a
+replayed demo's first scene is set up again, how many episodes replay at once, and who its scripted
+demonstrators are. (Whether the episodes in flight can be saved for an exact resume is
+``EpisodeStreams.resumes_exactly``.) ``ENVS`` names every env by its short name.
 """
 
 from __future__ import annotations
@@ -19,7 +20,9 @@ from typing import TYPE_CHECKING, Protocol
 import numpy as np
 from lerobot.envs.configs import EnvConfig
 
+from cogail_lerobot.envs import handover
 from cogail_lerobot.envs.fetch_quest import layout as fetch_layout
+from cogail_lerobot.envs.fetch_quest.gym_env import FPS as FETCH_QUEST_FPS
 from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim, StepResult
 from cogail_lerobot.envs.handover import state as handover_state
 
@@ -43,37 +46,70 @@ class Simulator(Protocol):
 
 @dataclass(frozen=True)
 class TrainingEnv:
-    """One env as the trainer and the replay evaluation see it."""
+    """One env as the trainer, the evaluation protocols and the rollout recordings see it."""
 
     name: str
-    """Short name (``env=<name>`` of ``cogail train``)."""
+    """Short name (``env=<name>`` of ``cogail train``, ``--env`` of ``cogail viz rollout``)."""
+    title: str
+    """What reports and recordings call it."""
     env_type: str
     """LeRobot env type (``--env.type``)."""
     robot_type: str
     """``robot_type`` of the datasets the project's recipes write for this env."""
-    state_dim: int
-    action_dim: int
+    state_names: tuple[str, ...]
+    action_names: tuple[str, ...]
+    """Names of the per-frame state and of the joint action (the human's half first)."""
+    fps: float
+    """Control rate, and so the rate of its datasets and recordings."""
+    max_steps: int
+    """Default episode cap."""
+    task: str
+    """Task text of its datasets."""
     recipe: str
     """Recipe of the env's default dataset, named in error messages."""
-    make: Callable[[EnvConfig | None, int, int | None, bool], Simulator]
-    """(env config, or None for the env's defaults; number of episodes; seed; for replay) -> a simulator.
-    A replay simulator draws each scene from the seed ``start_scenes`` gives it and nothing else."""
+    make: Callable[[EnvConfig | None, int, int | None, bool, bool], Simulator]
+    """(env config, or None for the env's defaults; number of episodes; seed; for replay; in process) ->
+    a simulator. A replay simulator draws each scene from the seed ``start_scenes`` gives it and nothing
+    else; an in-process one keeps its scenes at hand for scripted agents that read them."""
     start_scenes: Callable[[Simulator, np.ndarray, np.ndarray], np.ndarray]
     """(simulator, (N,) scene seeds, (N,) roles) -> the (N, S) first states of those demos' scenes."""
     workers_per_episode: bool
     """Each episode runs in its own process, so batches are kept to the number of cores."""
+    experts: str
+    """Module of the env's scripted demonstrator: ``ScriptedHuman``, ``ScriptedRobot`` (one agent each,
+    closed-loop on the simulation) and ``NUM_STRATEGIES``."""
+    strategy_sets_role: bool
+    """The role is part of the strategy (Fetch-Quest: who fetches first), not of the scene (the
+    handover: who gives, which every strategy is played in)."""
+    role_meaning: str
+    """What a role label says, for reports."""
+    strategy_meaning: str
+    """What a strategy label says, for reports."""
     human_hold_columns: tuple[int, ...] = ()
     """Columns of the human action that keep their last value while the human holds still (the gripper
     command: a zero would half-open a closed hand); the others are zero."""
 
+    @property
+    def state_dim(self) -> int:
+        return len(self.state_names)
+
+    @property
+    def action_dim(self) -> int:
+        return len(self.action_names)
+
 
 @contextmanager
 def open_simulator(
-    env: TrainingEnv, env_cfg: EnvConfig | None, num_envs: int, seed: int | None, replay: bool = False
+    env: TrainingEnv,
+    env_cfg: EnvConfig | None,
+    num_envs: int,
+    seed: int | None,
+    replay: bool = False,
+    in_process: bool = False,
 ) -> Iterator[Simulator]:
     """``env.make(...)``, whose worker processes end with the block, however it ends (``FetchQuestSim``
     has none)."""
-    sim = env.make(env_cfg, num_envs, seed, replay)
+    sim = env.make(env_cfg, num_envs, seed, replay, in_process)
     try:
         yield sim
     finally:
@@ -82,8 +118,11 @@ def open_simulator(
             close()
 
 
-def _fetch_sim(env_cfg: EnvConfig | None, num_envs: int, seed: int | None, replay: bool) -> FetchQuestSim:
-    # The game has no randomness of its own: neither the seed nor a replay has anything to decide.
+def _fetch_sim(
+    env_cfg: EnvConfig | None, num_envs: int, seed: int | None, replay: bool, in_process: bool
+) -> FetchQuestSim:
+    # The game has no randomness of its own and runs in-process: the seed, a replay and in_process have
+    # nothing to decide.
     max_steps = fetch_layout.MAX_STEPS if env_cfg is None else env_cfg.episode_length
     return FetchQuestSim(num_envs, max_steps=max_steps)
 
@@ -94,7 +133,7 @@ def _fetch_scenes(sim: FetchQuestSim, seeds: np.ndarray, roles: np.ndarray) -> n
 
 
 def _handover_sim(
-    env_cfg: EnvConfig | None, num_envs: int, seed: int | None, replay: bool
+    env_cfg: EnvConfig | None, num_envs: int, seed: int | None, replay: bool, in_process: bool
 ) -> HandoverVectorSim:
     # Imported here: the vector sim loads robosuite, which a Fetch-Quest run never needs.
     from cogail_lerobot.envs.configs import HandoverEnvConfig
@@ -109,48 +148,69 @@ def _handover_sim(
         max_steps=cfg.episode_length,
         hard_reset=hard_reset,
         seed=seed,
-        backend=cfg.backend,
+        backend="process" if in_process else cfg.backend,  # in-process players step no workers
         ray_address=cfg.ray_address,
+        in_process=in_process,
     )
 
 
 def _handover_scenes(sim: HandoverVectorSim, seeds: np.ndarray, roles: np.ndarray) -> np.ndarray:
     """The scenes the demonstrators started from: each demo's role and its seed (its ``source_id``),
     which draws the hammer, its pose and the arms' joint noise (``experts.handover.play``)."""
-    sim.set_roles([int(r) for r in roles])
-    # HandoverVectorSim seeds env i with one base seed + i; a demo's scene needs its own seed, so the
-    # workers are reset directly. Steps and roles are tracked by the workers' own TimeLimit and info.
-    obs, info = sim.envs.reset(seed=[int(s) for s in seeds])
-    if not np.array_equal(info["role"], roles):
-        raise RuntimeError(f"The handover workers started roles {info['role']} instead of {roles}.")
-    return obs["agent_pos"].astype(np.float32)
+    return sim.reset_to_scenes(seeds, roles)
 
 
 FETCH_QUEST = TrainingEnv(
     name="fetch_quest",
+    title="2D-Fetch-Quest",
     env_type=FETCH_QUEST_ENV,
     robot_type="cogail_fetch_quest",
-    state_dim=fetch_layout.STATE_DIM,
-    action_dim=len(fetch_layout.ACTION_NAMES),
+    state_names=tuple(fetch_layout.STATE_NAMES),
+    action_names=tuple(fetch_layout.ACTION_NAMES),
+    fps=FETCH_QUEST_FPS,
+    max_steps=fetch_layout.MAX_STEPS,
+    task=fetch_layout.TASK,
     recipe="fetch_quest",
     make=_fetch_sim,
     start_scenes=_fetch_scenes,
     workers_per_episode=False,
+    experts="cogail_lerobot.experts.fetch_quest",
+    strategy_sets_role=True,
+    role_meaning="who fetches first (0 = the human)",
+    strategy_meaning="strategy s: the human fetches D(s // 2), role s % 2",
 )
 HANDOVER = TrainingEnv(
     name="handover",
+    title="the robosuite handover",
     env_type=HANDOVER_ENV,
     robot_type="cogail_handover_panda",
-    state_dim=handover_state.STATE_DIM,
-    action_dim=handover_state.ACTION_DIM,
+    state_names=tuple(handover_state.STATE_NAMES),
+    action_names=tuple(handover_state.ACTION_NAMES),
+    fps=handover.FPS,
+    max_steps=handover.MAX_STEPS,
+    task=handover.TASK_DESCRIPTION,
     recipe="handover",
     make=_handover_sim,
     start_scenes=_handover_scenes,
     workers_per_episode=True,
+    experts="cogail_lerobot.experts.handover",
+    strategy_sets_role=False,
+    role_meaning="who gives (0 = the human)",
+    strategy_meaning="strategy s: where the giver offers the hammer, 0-3 = low left, low right, high left, "
+    "high right",
     human_hold_columns=(handover_state.ARM_ACTIONS.index("gripper"),),
 )
-TRAINING_ENVS = {env.env_type: env for env in (FETCH_QUEST, HANDOVER)}
+ENVS = {env.name: env for env in (FETCH_QUEST, HANDOVER)}
+"""The project's envs, by short name."""
+TRAINING_ENVS = {env.env_type: env for env in ENVS.values()}
 """The envs the trainer simulates, by LeRobot env type."""
+
+
+def env_named(name: str) -> TrainingEnv:
+    """The env of short name ``name`` (``--env`` of the viz commands)."""
+    if name not in ENVS:
+        raise ValueError(f"Unknown env {name!r}; choose one of {tuple(ENVS)}.")
+    return ENVS[name]
 
 
 def training_env(env_cfg: EnvConfig | None) -> TrainingEnv:

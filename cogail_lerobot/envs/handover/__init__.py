@@ -13,6 +13,9 @@ MAX_STEPS = 300
 """Default episode cap: 15 s at 20 Hz."""
 BACKENDS = ("process", "ray")
 """What the simulator workers of a batch can be (``HandoverVectorSim(backend=...)``, ``env.backend``)."""
+TASK_DESCRIPTION = (
+    "Hand the hammer over: the giver lifts it off the table and the receiver takes it by the handle."
+)
 
 
 def register_gym_env() -> None:

@@ -4,7 +4,7 @@ MuJoCo steps one scene at a time, ~20 ms of it in robosuite's Python controller,
 over processes with gymnasium's ``AsyncVectorEnv``: one env per process, one process per core (or, with
 ``backend="ray"``, over Ray actors on the cores of a cluster's nodes: ``actors.ActorVectorEnv``). Finished
 episodes reset themselves inside ``step`` (gymnasium's same-step autoreset), as ``FetchQuestSim``'s do,
-and the GAIL trainer can drive either simulator; ``StateHistory`` of the 2D simulator keeps the K-frame
+and the GAIL trainer can drive either simulator; ``envs.history.StateHistory`` keeps the K-frame
 histories of these states as well.
 """
 
@@ -131,6 +131,22 @@ class HandoverVectorSim:
         self._states[chosen] = obs["agent_pos"][chosen]
         self.roles[chosen] = info["role"][chosen]
         self.steps[chosen] = 0
+        return self._states.copy()
+
+    def reset_to_scenes(self, seeds: Sequence[int], roles: Sequence[int]) -> np.ndarray:
+        """Start env i's episode from the scene seed ``seeds[i]`` draws in role ``roles[i]``; returns the
+        (N, 28) first states. Later episodes continue each env's own stream."""
+        self.set_roles([int(r) for r in roles])
+        obs, info = self.envs.reset(seed=[int(s) for s in seeds])
+        if not np.array_equal(info["role"], roles):
+            raise RuntimeError(f"The handover workers started roles {info['role']} instead of {roles}.")
+        self._states = obs["agent_pos"].astype(np.float32)
+        self.roles[:] = info["role"]
+        self.steps[:] = 0
+        return self._states.copy()
+
+    def states(self) -> np.ndarray:
+        """(N, 28) states of the episodes now running (as ``FetchQuestSim.states``)."""
         return self._states.copy()
 
     def set_roles(self, roles: RoleSetting) -> None:
