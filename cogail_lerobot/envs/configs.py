@@ -1,5 +1,6 @@
 """LeRobot env configs of the project, so ``--env.type=cogail_fetch`` / ``cogail_handover`` work in
-lerobot-eval and training."""
+lerobot-eval and training. Their gym ids, rates, step caps and feature sizes are the env specs'
+(``envs.simulators``); only the settings a user may change live here."""
 
 from __future__ import annotations
 
@@ -9,17 +10,23 @@ from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_STATE
 
-from cogail_lerobot.envs.fetch_quest.gym_env import FPS, GYM_ID
-from cogail_lerobot.envs.fetch_quest.layout import ACTION_NAMES, MAX_STEPS, STATE_DIM
 from cogail_lerobot.envs.handover import BACKENDS as HANDOVER_BACKENDS
-from cogail_lerobot.envs.handover import FPS as HANDOVER_FPS
-from cogail_lerobot.envs.handover import GYM_ID as HANDOVER_GYM_ID
-from cogail_lerobot.envs.handover import MAX_STEPS as HANDOVER_MAX_STEPS
-from cogail_lerobot.envs.handover.state import ACTION_NAMES as HANDOVER_ACTION_NAMES
-from cogail_lerobot.envs.handover.state import STATE_DIM as HANDOVER_STATE_DIM
+from cogail_lerobot.envs.simulators import FETCH_QUEST, HANDOVER, TrainingEnv
 
-_NAMESPACE, _TASK = GYM_ID.split("/")
-_HANDOVER_TASK = HANDOVER_GYM_ID.removeprefix(f"{_NAMESPACE}/")  # both envs live in the cogail namespace
+_NAMESPACE = FETCH_QUEST.gym_id.partition("/")[0]  # every env of the project lives in the cogail namespace
+
+
+def _task(env: TrainingEnv) -> str:
+    """The gym env name of ``env`` inside the namespace."""
+    return env.gym_id.removeprefix(f"{_NAMESPACE}/")
+
+
+def _features(env: TrainingEnv) -> dict[str, PolicyFeature]:
+    """The joint action and the state ``env``'s gym env returns as ``agent_pos``."""
+    return {
+        ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(env.action_dim,)),
+        "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(env.state_dim,)),
+    }
 
 
 @dataclass
@@ -53,7 +60,7 @@ class _CogailEnvConfig(EnvConfig):
         return {"render_mode": self.render_mode, "max_episode_steps": self.episode_length}
 
 
-@EnvConfig.register_subclass("cogail_fetch")
+@EnvConfig.register_subclass(FETCH_QUEST.env_type)
 @dataclass
 class FetchQuestEnvConfig(_CogailEnvConfig):
     """Co-GAIL's 2D-Fetch-Quest (``cogail/FetchQuest-v0``): joint 4-D action, 10-D state, 300-step cap.
@@ -65,19 +72,14 @@ class FetchQuestEnvConfig(_CogailEnvConfig):
         render_mode: ``"rgb_array"`` for eval videos, or ``None`` to never draw.
     """
 
-    task: str | None = _TASK
-    fps: int = FPS
-    episode_length: int = MAX_STEPS
-    features: dict[str, PolicyFeature] = field(
-        default_factory=lambda: {
-            ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(len(ACTION_NAMES),)),
-            "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(STATE_DIM,)),
-        }
-    )
+    task: str | None = _task(FETCH_QUEST)
+    fps: int = FETCH_QUEST.fps
+    episode_length: int = FETCH_QUEST.max_steps
+    features: dict[str, PolicyFeature] = field(default_factory=lambda: _features(FETCH_QUEST))
     features_map: dict[str, str] = field(default_factory=lambda: {ACTION: ACTION, "agent_pos": OBS_STATE})
 
 
-@EnvConfig.register_subclass("cogail_handover")
+@EnvConfig.register_subclass(HANDOVER.env_type)
 @dataclass
 class HandoverEnvConfig(_CogailEnvConfig):
     """robosuite two-arm handover (``cogail/Handover-v0``): joint 14-D action, 28-D state, 300-step cap.
@@ -95,19 +97,14 @@ class HandoverEnvConfig(_CogailEnvConfig):
             started on this node, else a new local Ray instance).
     """
 
-    task: str | None = _HANDOVER_TASK
-    fps: int = HANDOVER_FPS
-    episode_length: int = HANDOVER_MAX_STEPS
+    task: str | None = _task(HANDOVER)
+    fps: int = HANDOVER.fps
+    episode_length: int = HANDOVER.max_steps
     role: int | None = 0
     hard_reset: bool = True
     backend: str = "process"
     ray_address: str | None = None
-    features: dict[str, PolicyFeature] = field(
-        default_factory=lambda: {
-            ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(len(HANDOVER_ACTION_NAMES),)),
-            "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(HANDOVER_STATE_DIM,)),
-        }
-    )
+    features: dict[str, PolicyFeature] = field(default_factory=lambda: _features(HANDOVER))
     features_map: dict[str, str] = field(default_factory=lambda: {ACTION: ACTION, "agent_pos": OBS_STATE})
 
     def __post_init__(self):

@@ -5,7 +5,9 @@ where a finished episode resets itself inside ``step``; ``FetchQuestSim`` runs i
 ``HandoverVectorSim`` one worker process per episode. A ``TrainingEnv`` builds one from the run's env
 config and says what else differs between the envs: the dataset's feature names and rate, how a
 replayed demo's first scene is set up again, how many episodes replay at once, and who its scripted
-demonstrators are. (Whether the episodes in flight can be saved for an exact resume is
+demonstrators are. The LeRobot env configs (``envs/configs.py``) take their sizes, rate and step cap
+from it, and the viz draws each env's episodes with the scene it names, so a new env is one new
+``TrainingEnv``. (Whether the episodes in flight can be saved for an exact resume is
 ``EpisodeStreams.resumes_exactly``.) ``ENVS`` names every env by its short name.
 """
 
@@ -21,8 +23,8 @@ import numpy as np
 from lerobot.envs.configs import EnvConfig
 
 from cogail_lerobot.envs import handover
+from cogail_lerobot.envs.fetch_quest import gym_env as fetch_gym_env
 from cogail_lerobot.envs.fetch_quest import layout as fetch_layout
-from cogail_lerobot.envs.fetch_quest.gym_env import FPS as FETCH_QUEST_FPS
 from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim, StepResult
 from cogail_lerobot.envs.handover import state as handover_state
 
@@ -54,12 +56,14 @@ class TrainingEnv:
     """What reports and recordings call it."""
     env_type: str
     """LeRobot env type (``--env.type``)."""
+    gym_id: str
+    """gymnasium id that LeRobot's ``make_env`` builds (``cogail/<name>-v0``)."""
     robot_type: str
     """``robot_type`` of the datasets the project's recipes write for this env."""
     state_names: tuple[str, ...]
     action_names: tuple[str, ...]
     """Names of the per-frame state and of the joint action (the human's half first)."""
-    fps: float
+    fps: int
     """Control rate, and so the rate of its datasets and recordings."""
     max_steps: int
     """Default episode cap."""
@@ -73,6 +77,9 @@ class TrainingEnv:
     else; an in-process one keeps its scenes at hand for scripted agents that read them."""
     start_scenes: Callable[[Simulator, np.ndarray, np.ndarray], np.ndarray]
     """(simulator, (N,) scene seeds, (N,) roles) -> the (N, S) first states of those demos' scenes."""
+    scenes_from_seeds: bool
+    """A demo's first scene is drawn from its seed (its ``source_id``), so a replay needs the seed;
+    otherwise every episode starts from one layout."""
     workers_per_episode: bool
     """Each episode runs in its own process, so batches are kept to the number of cores."""
     experts: str
@@ -81,10 +88,19 @@ class TrainingEnv:
     strategy_sets_role: bool
     """The role is part of the strategy (Fetch-Quest: who fetches first), not of the scene (the
     handover: who gives, which every strategy is played in)."""
+    end_tells_strategy: bool
+    """An episode's end says which strategy the robot played (Fetch-Quest: which diamond each agent
+    held, and who first); the handover's end says only whether the hammer dropped."""
     role_meaning: str
     """What a role label says, for reports."""
     strategy_meaning: str
     """What a strategy label says, for reports."""
+    scene: str
+    """``module:class`` of the rerun scene that draws its episodes (``viz.scenes.scene_of``); named, not
+    imported, so that envs/ never loads the viz."""
+    episode_picture: str | None = None
+    """``module:function`` drawing a whole episode's (T, S) states to a PNG file (``states, path ->
+    path``), or None where the env has none."""
     human_hold_columns: tuple[int, ...] = ()
     """Columns of the human action that keep their last value while the human holds still (the gripper
     command: a zero would half-open a closed hand); the others are zero."""
@@ -136,10 +152,10 @@ def _handover_sim(
     env_cfg: EnvConfig | None, num_envs: int, seed: int | None, replay: bool, in_process: bool
 ) -> HandoverVectorSim:
     # Imported here: the vector sim loads robosuite, which a Fetch-Quest run never needs.
-    from cogail_lerobot.envs.configs import HandoverEnvConfig
     from cogail_lerobot.envs.handover.vector import HandoverVectorSim
 
-    cfg = HandoverEnvConfig(role=None) if env_cfg is None else env_cfg
+    # The registered config class, since envs/configs.py takes its sizes from this module.
+    cfg = EnvConfig.get_choice_class(HANDOVER_ENV)(role=None) if env_cfg is None else env_cfg
     # A replayed scene needs the hammer its seed draws, which only a hard reset rebuilds.
     hard_reset = cfg.hard_reset or replay
     return HandoverVectorSim(
@@ -164,25 +180,31 @@ FETCH_QUEST = TrainingEnv(
     name="fetch_quest",
     title="2D-Fetch-Quest",
     env_type=FETCH_QUEST_ENV,
+    gym_id=fetch_gym_env.GYM_ID,
     robot_type="cogail_fetch_quest",
     state_names=tuple(fetch_layout.STATE_NAMES),
     action_names=tuple(fetch_layout.ACTION_NAMES),
-    fps=FETCH_QUEST_FPS,
+    fps=fetch_gym_env.FPS,
     max_steps=fetch_layout.MAX_STEPS,
     task=fetch_layout.TASK,
     recipe="fetch_quest",
     make=_fetch_sim,
     start_scenes=_fetch_scenes,
+    scenes_from_seeds=False,
     workers_per_episode=False,
     experts="cogail_lerobot.experts.fetch_quest",
     strategy_sets_role=True,
+    end_tells_strategy=True,
     role_meaning="who fetches first (0 = the human)",
     strategy_meaning="strategy s: the human fetches D(s // 2), role s % 2",
+    scene="cogail_lerobot.viz.scene_fetch:FetchQuestScene",
+    episode_picture="cogail_lerobot.envs.fetch_quest.render:render_episode_png",
 )
 HANDOVER = TrainingEnv(
     name="handover",
     title="the robosuite handover",
     env_type=HANDOVER_ENV,
+    gym_id=handover.GYM_ID,
     robot_type="cogail_handover_panda",
     state_names=tuple(handover_state.STATE_NAMES),
     action_names=tuple(handover_state.ACTION_NAMES),
@@ -192,12 +214,15 @@ HANDOVER = TrainingEnv(
     recipe="handover",
     make=_handover_sim,
     start_scenes=_handover_scenes,
+    scenes_from_seeds=True,
     workers_per_episode=True,
     experts="cogail_lerobot.experts.handover",
     strategy_sets_role=False,
+    end_tells_strategy=False,
     role_meaning="who gives (0 = the human)",
     strategy_meaning="strategy s: where the giver offers the hammer, 0-3 = low left, low right, high left, "
     "high right",
+    scene="cogail_lerobot.viz.scene_handover:HandoverScene",
     human_hold_columns=(handover_state.ARM_ACTIONS.index("gripper"),),
 )
 ENVS = {env.name: env for env in (FETCH_QUEST, HANDOVER)}
