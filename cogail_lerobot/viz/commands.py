@@ -22,10 +22,10 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+    from cogail_lerobot.envs.simulators import TrainingEnv
     from cogail_lerobot.viz.dataset import EpisodeFrames
     from cogail_lerobot.viz.recording import Output
     from cogail_lerobot.viz.rollout import ReplayDemo
-    from cogail_lerobot.viz.scenes import Scene
 
 EXIT_BAD_INPUT = 2
 
@@ -297,11 +297,11 @@ def _replay_demos(args: argparse.Namespace, root: Path | None) -> tuple[list[Rep
 
     if root is None:
         raise ValueError("--partner replay replays a dataset's demos: pass --dataset.root=DIR.")
-    dataset, scene = _open_viz_dataset(root)
-    if scene.name != args.env:
+    dataset, data_env = _open_viz_dataset(root)
+    if data_env.name != args.env:
         raise ValueError(
-            f"Dataset at {root} holds {scene.name} episodes, but the rollouts run in --env {args.env}; pass "
-            f"--env {scene.name} with a checkpoint trained there, or a {args.env} dataset."
+            f"Dataset at {root} holds {data_env.name} episodes, but the rollouts run in --env {args.env}; "
+            f"pass --env {data_env.name} with a checkpoint trained there, or a {args.env} dataset."
         )
     total = dataset.meta.total_episodes
     if args.demo_episodes is not None:
@@ -356,8 +356,8 @@ def _split_episodes(root: Path, split: str) -> tuple[LeRobotDataset, list[Episod
     return dataset, load_episodes(dataset, root, indices)
 
 
-def _open_viz_dataset(root: Path) -> tuple[LeRobotDataset, Scene]:
-    """The dataset at ``root`` and the scene of its task, checked for the features the views read."""
+def _open_viz_dataset(root: Path) -> tuple[LeRobotDataset, TrainingEnv]:
+    """The dataset at ``root`` and its env, checked for the features the views read."""
     from cogail_lerobot.data.writer import open_dataset
     from cogail_lerobot.viz.dataset import check_features
 

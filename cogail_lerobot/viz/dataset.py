@@ -19,6 +19,7 @@ from lerobot.utils.constants import ACTION, OBS_STATE
 from cogail_lerobot.data.metadata import load_metadata
 from cogail_lerobot.data.schema import DONE, ROLE_LABEL, STRATEGY_LABEL, SUCCESS
 from cogail_lerobot.data.writer import open_dataset
+from cogail_lerobot.envs.simulators import TrainingEnv
 from cogail_lerobot.viz.blueprint import SCENE, episode_layout, episodes_blueprint
 from cogail_lerobot.viz.recording import (
     ENTITY_EVENTS,
@@ -30,7 +31,7 @@ from cogail_lerobot.viz.recording import (
     log_series,
     open_recording,
 )
-from cogail_lerobot.viz.scenes import LabelledScene, Scene, scene_for_state
+from cogail_lerobot.viz.scenes import LabelledScene, Scene, env_for_state, scene_of
 
 REQUIRED_FEATURES = (OBS_STATE, ACTION, STRATEGY_LABEL, ROLE_LABEL)
 """What the dataset view draws: the scene reads the state, the plots the actions and both labels."""
@@ -67,8 +68,8 @@ def episode_prefix(index: int) -> str:
     return f"episode_{index}"
 
 
-def check_features(dataset: LeRobotDataset, where: str) -> Scene:
-    """The scene for the dataset's state, after making sure it has every feature the views read."""
+def check_features(dataset: LeRobotDataset, where: str) -> TrainingEnv:
+    """The env of the dataset's state, after making sure it has every feature the views read."""
     missing = [key for key in REQUIRED_FEATURES if key not in dataset.features]
     if missing:
         raise ValueError(
@@ -76,7 +77,7 @@ def check_features(dataset: LeRobotDataset, where: str) -> Scene:
             f"{sorted(dataset.features)}). Build a dataset with state, action and labels using "
             "`cogail dataset build <recipe> --root DIR`."
         )
-    return scene_for_state(dataset.features[OBS_STATE].get("names"), where)
+    return env_for_state(dataset.features[OBS_STATE].get("names"), where)
 
 
 def feature_names(dataset: LeRobotDataset, key: str) -> list[str]:
@@ -188,7 +189,7 @@ def record_dataset(
     root = Path(root).expanduser()
     dataset = open_dataset(root)
     where = f"Dataset at {root}"
-    scene = check_features(dataset, where)
+    scene = scene_of(check_features(dataset, where))
     indices = select_episodes(root, dataset.meta.total_episodes, episodes, split)
     frames = load_episodes(dataset, root, indices)
     action_names = feature_names(dataset, ACTION)

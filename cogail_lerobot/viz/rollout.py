@@ -68,8 +68,7 @@ from cogail_lerobot.viz.recording import (
     log_series,
     open_recording,
 )
-from cogail_lerobot.viz.scene_handover import TABLE_COLOR, TABLE_HALF_SIZE, table_centre
-from cogail_lerobot.viz.scenes import SCENES, LabelledScene
+from cogail_lerobot.viz.scenes import LabelledScene, scene_of
 
 if TYPE_CHECKING:
     from cogail_lerobot.envs.handover.vector import HandoverVectorSim
@@ -469,17 +468,16 @@ def log_rollout(
     env: str = "fetch_quest",
 ) -> None:
     """Everything of one rollout episode under ``rollout_<index>/``."""
-    scene, action_names = SCENES[env], env_named(env).action_names
+    scene, action_names = scene_of(env_named(env)), env_named(env).action_names
     prefix = rollout_prefix(index)
     frames = np.arange(len(episode.states))
     scene_times = frame_times(frames, frames / fps)
     step_times = frame_times(frames[:-1], frames[:-1] / fps)
     scene.log_static(rec, f"{prefix}/{SCENE}")
-    if episode.role is not None:
-        if episode.partner_strategy is not None and isinstance(scene, LabelledScene):
-            scene.log_labels(rec, f"{prefix}/{SCENE}", int(episode.partner_strategy[0]), episode.role)
-        else:
-            log_table(rec, f"{prefix}/{SCENE}", episode.role)
+    if episode.role is not None and isinstance(scene, LabelledScene):
+        # A self-play code is no strategy label: its episode's scene shows only the giver's table.
+        strategy = None if episode.partner_strategy is None else int(episode.partner_strategy[0])
+        scene.log_labels(rec, f"{prefix}/{SCENE}", strategy, episode.role)
     scene.log_frames(rec, f"{prefix}/{SCENE}", scene_times, episode.states)
     log_series(rec, f"{prefix}/{ACTION_GROUP}", step_times, episode.actions, action_names)
     latent_dim = episode.z.shape[1]
@@ -507,18 +505,6 @@ def log_rollout(
     log_events(rec, f"{prefix}/{ENTITY_EVENTS}", end, end / fps, [f"episode ends: {episode.ended_by}"])
 
 
-def log_table(rec: rr.RecordingStream, path: str, role: int) -> None:
-    """The handover table on the giver's side; unlike ``HandoverScene.log_labels`` no handover point, for
-    episodes without a strategy label to place it by (self-play)."""
-    rec.log(
-        f"{path}/table",
-        rr.Boxes3D(
-            centers=[table_centre(role)], half_sizes=[TABLE_HALF_SIZE], colors=TABLE_COLOR, fill_mode="solid"
-        ),
-        static=True,
-    )
-
-
 def record_rollouts(
     episodes: Sequence[RolloutEpisode],
     output: Output,
@@ -530,7 +516,7 @@ def record_rollouts(
     """Record ``episodes`` of ``env`` to ``output``; ``describe`` (policy, partner, ...) heads every
     episode's table. ``fps`` defaults to the env's control rate."""
     fps = env_named(env).fps if fps is None else fps
-    scene, task = SCENES[env], env_named(env).task
+    scene, task = scene_of(env_named(env)), env_named(env).task
     titles = [f"rollout {i}{_partner_title(e)}" for i, e in enumerate(episodes)]
     tabs = [
         episode_layout(rollout_prefix(i), title, scene, _series(e))

@@ -76,9 +76,6 @@ def _cells(scaled: np.ndarray) -> np.ndarray:
 class FetchQuestScene:
     """The 2D-Fetch-Quest level and what moves in it, on a ``Spatial2DView``."""
 
-    name = "fetch_quest"
-    state_names = tuple(STATE_NAMES)
-
     def __init__(self, level: Level = DEFAULT_LEVEL):
         self.level = level
 

@@ -16,7 +16,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from cogail_lerobot.envs.handover.state import AGENT_COLUMNS, AGENT_DIM, HOME_ORIENTATION, STATE_NAMES
+from cogail_lerobot.envs.handover.state import AGENT_COLUMNS, AGENT_DIM, HOME_ORIENTATION
 
 AGENTS = ("human", "robot")
 """Arm 0 is always the human's, arm 1 the robot's."""
@@ -131,9 +131,6 @@ def handover_point(strategy: int, role: int) -> np.ndarray:
 class HandoverScene:
     """The two-arm handover on a ``Spatial3DView``."""
 
-    name = "handover"
-    state_names = tuple(STATE_NAMES)
-
     def log_static(self, rec: rr.RecordingStream, path: str) -> None:
         positions, _ = arm_bases()
         for arm, (agent, color) in enumerate(zip(AGENTS, AGENT_COLORS, strict=True)):
@@ -164,10 +161,9 @@ class HandoverScene:
             static=True,
         )
 
-    def log_labels(self, rec: rr.RecordingStream, path: str, strategy: int, role: int) -> None:
-        """The table on the giver's side and the strategy's handover point, once per episode."""
-        from cogail_lerobot.experts.handover import STRATEGY_NAMES
-
+    def log_labels(self, rec: rr.RecordingStream, path: str, strategy: int | None, role: int) -> None:
+        """The table on the giver's side and the strategy's handover point (none without a strategy
+        label), once per episode."""
         rec.log(
             f"{path}/table",
             rr.Boxes3D(
@@ -178,6 +174,10 @@ class HandoverScene:
             ),
             static=True,
         )
+        if strategy is None:
+            return
+        from cogail_lerobot.experts.handover import STRATEGY_NAMES
+
         rec.log(
             f"{path}/handover_point",
             rr.Points3D(

@@ -1,14 +1,16 @@
 """The scenes an episode can be drawn in, and how a recording picks one.
 
-A scene turns the per-frame ``observation.state`` of one task into rerun entities under a path, and
+A scene turns the per-frame ``observation.state`` of one env into rerun entities under a path, and
 names the view that shows them. Dataset episodes and policy rollouts log through the same scene, so
-both look alike. A task's scene is found from the state's feature names, which the dataset stores;
-a new task (the robosuite handover's 3D view) plugs in by adding its scene to ``SCENES``.
+both look alike. Each env's spec names its scene (``TrainingEnv.scene``); a dataset's env is found from
+the state's feature names, which the dataset stores.
 """
 
 from __future__ import annotations
 
+import pkgutil
 from collections.abc import Sequence
+from functools import cache
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -16,15 +18,11 @@ import rerun as rr
 import rerun.blueprint as rrb
 from lerobot.utils.constants import OBS_STATE
 
-from cogail_lerobot.viz.scene_fetch import FetchQuestScene
-from cogail_lerobot.viz.scene_handover import HandoverScene
+from cogail_lerobot.envs.simulators import ENVS, TrainingEnv
 
 
 class Scene(Protocol):
-    """Draws one task's state; ``state_names`` are the ``observation.state`` names it reads."""
-
-    name: str
-    state_names: tuple[str, ...]
+    """Draws one env's state (the ``observation.state`` of its spec's ``state_names``)."""
 
     def log_static(self, rec: rr.RecordingStream, path: str) -> None:
         """What never moves (the level, the table), once per episode."""
@@ -43,21 +41,30 @@ class LabelledScene(Scene, Protocol):
     """A scene that also draws what an episode's labels fix but its state does not (the handover's table
     side and handover point)."""
 
-    def log_labels(self, rec: rr.RecordingStream, path: str, strategy: int, role: int) -> None:
-        """What the episode's strategy and role place in the scene, once per episode."""
+    def log_labels(self, rec: rr.RecordingStream, path: str, strategy: int | None, role: int) -> None:
+        """What the episode's strategy and role place in the scene, once per episode; ``strategy`` None
+        for an episode without a strategy label (self-play), which draws only what the role places."""
 
 
-SCENES: dict[str, Scene] = {"fetch_quest": FetchQuestScene(), "handover": HandoverScene()}
+def scene_of(env: TrainingEnv) -> Scene:
+    """The scene that draws ``env``'s episodes, the one its spec names."""
+    return _scene(env.scene)
 
 
-def scene_for_state(state_names: Sequence[str] | None, where: str) -> Scene:
-    """The scene whose state names are exactly ``state_names``; ``where`` names the data in errors."""
+@cache
+def _scene(path: str) -> Scene:
+    # One instance per scene class: scenes hold only what never changes (the level's layout).
+    return pkgutil.resolve_name(path)()
+
+
+def env_for_state(state_names: Sequence[str] | None, where: str) -> TrainingEnv:
+    """The env whose state names are exactly ``state_names``; ``where`` names the data in errors."""
     names = tuple(state_names or ())
-    for scene in SCENES.values():
-        if names == scene.state_names:
-            return scene
-    expected = "; ".join(f"{name}: {list(scene.state_names)}" for name, scene in SCENES.items())
+    for env in ENVS.values():
+        if names == env.state_names:
+            return env
+    expected = "; ".join(f"{name}: {list(env.state_names)}" for name, env in ENVS.items())
     raise ValueError(
         f"{where} has `{OBS_STATE}` names {list(names)}, which no scene draws. A scene needs the "
-        f"state of one of the project's tasks ({expected}); build the dataset with `cogail dataset build`."
+        f"state of one of the project's envs ({expected}); build the dataset with `cogail dataset build`."
     )
