@@ -33,6 +33,7 @@ a scripted Fetch-Quest human's strategy % 2).
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import json
 from collections.abc import Sequence
@@ -44,13 +45,13 @@ import numpy as np
 import rerun as rr
 import torch
 from lerobot.configs.train import TRAIN_CONFIG_NAME
+from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import TRAINING_STATE_DIR
 from safetensors.torch import load_file
 from torch import nn
 
 from cogail_lerobot.envs.fetch_quest.layout import MAX_STEPS
-from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim
-from cogail_lerobot.envs.simulators import env_named
+from cogail_lerobot.envs.simulators import TrainingEnv, env_named, open_simulator
 from cogail_lerobot.experts.fetch_quest import ScriptedHuman
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy, uniform_codes
 from cogail_lerobot.policies.cogail_role_switch.modeling_cogail_role_switch import CogailRoleSwitchPolicy
@@ -71,7 +72,6 @@ from cogail_lerobot.viz.recording import (
 from cogail_lerobot.viz.scenes import LabelledScene, scene_of
 
 if TYPE_CHECKING:
-    from cogail_lerobot.envs.handover.vector import HandoverVectorSim
     from cogail_lerobot.envs.simulators import Simulator
     from cogail_lerobot.experts.handover import ScriptedHuman as HandoverScriptedHuman
 
@@ -255,7 +255,8 @@ def run_rollouts(
     ``seed + e``, strategy ``strategies[e % len(strategies)]``, default cycling over all four).
     ``max_steps`` defaults to the env's episode cap; ``role`` (who gives, except in replays, which take
     each demo's) and ``hard_reset`` (a new hammer size per episode) are the handover's."""
-    max_steps = env_named(env).max_steps if max_steps is None else max_steps
+    spec = env_named(env)
+    max_steps = spec.max_steps if max_steps is None else max_steps
     if max_steps < 1:
         raise ValueError(f"--max_steps must be at least 1, got {max_steps}.")
     if partner not in PARTNERS:
@@ -267,30 +268,27 @@ def run_rollouts(
     n = len(demos) if partner == "replay" else num_episodes
     players: Partner | None = None
     # Each partner's seed also draws its handover scene; self-play has none.
-    seeds, roles = None, [role] * n
+    seeds, roles = None, np.full(n, role, dtype=np.int64)
     if partner == "replay":
         players = ReplayedHuman(
             [d.actions for d in demos], co_policy(policy).config.human_action_dim, [d.strategy for d in demos]
         )
-        roles = [d.role for d in demos]
+        roles = np.array([d.role for d in demos], dtype=np.int64)
         seeds = np.array([d.seed for d in demos], dtype=np.int64)
     elif partner == "scripted":
         seeds = seed + np.arange(n)
         players = _scripted_partner(env, n, seeds, strategies)
+    env_config = _env_config(spec, max_steps, role=role, hard_reset=hard_reset)
     was_training = policy.training
     policy.eval()
-    # The scripted handover human reads the simulations, so they run in this process.
-    sim = _make_sim(env, n, max_steps, roles, hard_reset, in_process=partner == "scripted")
     try:
-        # A handover episode with a partner starts from the scene of the partner's seed, as the
-        # demonstrations did (a replayed demo: its own scene); Fetch-Quest has one layout.
-        scenes = env_named(env).start_scenes
-        first = sim.reset() if seeds is None else scenes(sim, seeds, np.asarray(roles, dtype=np.int64))
-        episodes = play_rollouts(policy, sim, players, first, seed, discriminator, max_steps)
+        # The scripted handover human reads the simulations, so they run in this process.
+        with open_simulator(spec, env_config, n, None, partner == "replay", partner == "scripted") as sim:
+            # A handover episode with a partner starts from the scene of the partner's seed, as the
+            # demonstrations did (a replayed demo: its own scene); Fetch-Quest has one layout.
+            first = sim.reset() if seeds is None else spec.start_scenes(sim, seeds, roles)
+            episodes = play_rollouts(policy, sim, players, first, seed, discriminator, max_steps)
     finally:
-        # The handover's workers are processes that must be ended; FetchQuestSim holds nothing to close.
-        if hasattr(sim, "close"):
-            sim.close()
         policy.train(was_training)
     for e, episode in enumerate(episodes):
         if partner == "replay":
@@ -323,18 +321,12 @@ def _scripted_partner(
     )
 
 
-def _make_sim(
-    env: str, n: int, max_steps: int, roles: Sequence[int], hard_reset: bool, in_process: bool = False
-) -> FetchQuestSim | HandoverVectorSim:
-    if env == "handover":
-        from cogail_lerobot.envs.handover.task import check_role
-        from cogail_lerobot.envs.handover.vector import HandoverVectorSim
-
-        roles = [check_role(r) for r in roles]
-        return HandoverVectorSim(
-            n, roles=roles, max_steps=max_steps, hard_reset=hard_reset, in_process=in_process
-        )
-    return FetchQuestSim(n, max_steps=max_steps)
+def _env_config(spec: TrainingEnv, max_steps: int, **settings: object) -> EnvConfig:
+    """``spec``'s LeRobot env config capped at ``max_steps``, with those of ``settings`` it has (the
+    handover's giver and hammer redraws; Fetch-Quest has neither)."""
+    config_class = EnvConfig.get_choice_class(spec.env_type)
+    fields = {field.name for field in dataclasses.fields(config_class)}
+    return config_class(episode_length=max_steps, **{k: v for k, v in settings.items() if k in fields})
 
 
 def co_policy(policy: CogailPolicy | CogailRoleSwitchPolicy) -> CogailPolicy:
