@@ -207,7 +207,7 @@ def play(
     seat = robot if policy is None else PolicySeat(policy, codes=prior_codes if partner is None else None)
     in_process = any(getattr(player, "reads_simulation", False) for player in (seat, partner))
     env_config = EnvConfig.get_choice_class(env.env_type)(episode_length=max_steps)
-    diamonds = tells_played_strategy(env)
+    diamonds = env.end_tells_strategy  # by which diamond each agent held, and who first
     ends = DiamondRecorder(num_episodes) if diamonds else HandoverFailureRecorder(num_episodes)
     codes = CodesRecorder(max_steps, num_episodes, policy.config.latent_dim) if record_codes else None
     was_training = policy is not None and policy.training
@@ -260,9 +260,3 @@ def failure_causes(
     causes[human_diamond < 0] = PARTNER_NO_DIAMOND
     causes[success] = ""
     return causes.astype(str)
-
-
-def tells_played_strategy(env: TrainingEnv) -> bool:
-    """Whether an episode's end in ``env`` says which strategy the robot played
-    (``InteractiveResult.played_strategy``): Fetch-Quest's diamonds do, the handover's end does not."""
-    return env is FETCH_QUEST

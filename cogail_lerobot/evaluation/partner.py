@@ -34,7 +34,7 @@ from cogail_lerobot.data.metadata import DatasetMetadata, EpisodeRecord
 from cogail_lerobot.envs.simulators import TrainingEnv
 from cogail_lerobot.evaluation import harness
 from cogail_lerobot.evaluation.codes import DemoFrames, demo_codes, load_demo_frames
-from cogail_lerobot.evaluation.interactive import InteractiveResult, play, tells_played_strategy
+from cogail_lerobot.evaluation.interactive import InteractiveResult, play
 from cogail_lerobot.evaluation.metrics import seed_summary, separability, success_summary, summaries_by
 from cogail_lerobot.evaluation.partners import (
     PARTNER_KINDS,
@@ -282,7 +282,7 @@ def strategy_diversity(policy: CogailPolicy | None, env: TrainingEnv, max_steps:
         return {"skipped": "the scripted robot has no strategy code"}
     if not policy.config.latent_dim:
         return {"skipped": f"{policy.config.type} has no strategy code"}
-    if not tells_played_strategy(env):
+    if not env.end_tells_strategy:
         return {"skipped": f"an episode's end in {env.name} does not say which strategy the robot played"}
     codes = code_grid(policy.config.latent_dim)
     result = play(policy, None, len(codes), prior_codes=codes, max_steps=max_steps)

@@ -15,6 +15,7 @@ Bad input prints one line to stderr and exits with code 2.
 from __future__ import annotations
 
 import argparse
+import pkgutil
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -208,6 +209,7 @@ def _run(args: argparse.Namespace) -> str:
 
 
 def _rollout(args: argparse.Namespace, policy, root: Path | None) -> str:
+    from cogail_lerobot.envs.simulators import ENVS, FETCH_QUEST, env_named
     from cogail_lerobot.viz.rollout import (
         check_policy,
         co_policy,
@@ -219,10 +221,15 @@ def _rollout(args: argparse.Namespace, policy, root: Path | None) -> str:
         run_rollouts,
     )
 
-    if args.role is not None and args.env != "handover":
-        raise ValueError(f"--role picks the handover's giver; --env {args.env} has no roles. Drop --role.")
-    if args.png is not None and args.env != "fetch_quest":
-        raise ValueError(f"--png draws Fetch-Quest's 2D level; --env {args.env} has none. Drop --png.")
+    env = env_named(args.env)
+    if args.role is not None and env.strategy_sets_role:
+        raise ValueError(
+            f"--role sets who plays which role in the scene; in --env {env.name} the role "
+            f"({env.role_meaning}) is part of the strategy. Drop --role."
+        )
+    if args.png is not None and env.episode_picture is None:
+        pictured = " and ".join(e.title for e in ENVS.values() if e.episode_picture is not None)
+        raise ValueError(f"--png draws {pictured} episodes; --env {env.name} has no picture. Drop --png.")
     if args.role is not None and args.partner == "replay":
         raise ValueError("--role is each replayed demo's own (its role label); drop --role.")
     if args.strategies is not None and args.partner != "scripted":
@@ -258,7 +265,8 @@ def _rollout(args: argparse.Namespace, policy, root: Path | None) -> str:
         role=args.role or 0,
         strategies=args.strategies,
     )
-    env_tag = "" if args.env == "fetch_quest" else f"{args.env}_"
+    # The default env's recordings keep their untagged names.
+    env_tag = "" if env is FETCH_QUEST else f"{env.name}_"
     output, path = _output(args, f"rollout_{env_tag}{config.type}_{args.partner}.rrd")
     describe = {
         "policy": args.policy_path,
@@ -268,24 +276,24 @@ def _rollout(args: argparse.Namespace, policy, root: Path | None) -> str:
     }
     if disc is not None:
         describe["discriminator loss"] = disc.loss
-    if args.env != "fetch_quest":
-        describe["env"] = args.env
+    if env is not FETCH_QUEST:
+        describe["env"] = env.name
     app_id = f"cogail_viz/rollout/{env_tag}{config.type}/{args.partner}"
     record_rollouts(episodes, output, app_id, describe, fps, args.env)
     if args.png is not None:
-        _draw_episodes(episodes, args.png)
+        _draw_episodes(episodes, env, args.png)
     wins = sum(e.success for e in episodes)
     return _done(f"{len(episodes)} rollout(s) with partner {args.partner}, {wins} successful", path)
 
 
-def _draw_episodes(episodes, folder: Path) -> None:
-    """One picture per Fetch-Quest rollout: the agents' paths over the episode's last frame."""
-    from cogail_lerobot.envs.fetch_quest.render import render_episode_png
-
+def _draw_episodes(episodes, env: TrainingEnv, folder: Path) -> None:
+    """One picture per rollout, drawn as ``env``'s spec says (Fetch-Quest: the agents' paths over the
+    episode's last frame)."""
+    draw = pkgutil.resolve_name(env.episode_picture)
     folder.mkdir(parents=True, exist_ok=True)
     for i, episode in enumerate(episodes):
         outcome = "won" if episode.success else episode.ended_by
-        path = render_episode_png(episode.states, folder / f"rollout_{i}.png")
+        path = draw(episode.states, folder / f"rollout_{i}.png")
         print(f"drew rollout {i} ({outcome}) -> {path}")
 
 
@@ -309,12 +317,12 @@ def _replay_demos(args: argparse.Namespace, root: Path | None) -> tuple[list[Rep
     else:
         indices = select_episodes(root, total, None, args.split or "heldout")[: args.episodes]
     frames = load_episodes(dataset, root, indices)
-    if args.env == "handover":
+    if data_env.scenes_from_seeds:
         unseeded = [f.index for f in frames if not isinstance(f.info["source id"], int)]
         if unseeded:
             raise ValueError(
                 f"Dataset at {root} does not record the seeds of episodes {unseeded[:5]} (meta/cogail.json), "
-                "which a handover replay needs to set up their first scenes; rebuild it with "
+                f"which a {data_env.name} replay needs to set up their first scenes; rebuild it with "
                 "`cogail dataset build`."
             )
     demos = [

@@ -65,4 +65,4 @@ def test_rollout_png_draws_one_picture_per_episode_and_is_refused_on_the_handove
     assert "drew rollout 1" in capsys.readouterr().out
     handover = ["rollout", "--policy.path", str(ckpt), "--env", "handover", "--png", str(pictures)]
     assert commands.main(handover) == 2
-    assert "--png draws Fetch-Quest" in capsys.readouterr().err
+    assert "--png draws 2D-Fetch-Quest episodes; --env handover has no picture" in capsys.readouterr().err
