@@ -254,7 +254,8 @@ def run_rollouts(
     ``seed`` seeds the self-play codes, or is the first scripted partner's noise seed (episode e plays
     ``seed + e``, strategy ``strategies[e % len(strategies)]``, default cycling over all four).
     ``max_steps`` defaults to the env's episode cap; ``role`` (who gives, except in replays, which take
-    each demo's) and ``hard_reset`` (a new hammer size per episode) are the handover's."""
+    each demo's) and ``hard_reset`` (a new hammer size per episode; a replay always rebuilds, for its
+    demos' hammers) are the handover's."""
     spec = env_named(env)
     max_steps = spec.max_steps if max_steps is None else max_steps
     if max_steps < 1:

@@ -2,6 +2,7 @@
 from it, and a new env is found once its spec is in ``ENVS``."""
 
 import dataclasses
+import pkgutil
 
 import pytest
 from lerobot.envs.configs import EnvConfig
@@ -18,6 +19,11 @@ def test_the_lerobot_env_config_takes_its_rate_cap_gym_id_and_sizes_from_the_spe
     assert config.fps == env.fps and config.episode_length == env.max_steps
     assert config.features[ACTION].shape == (env.action_dim,)
     assert config.features["agent_pos"].shape == (env.state_dim,)
+
+
+def test_an_episode_picture_a_spec_names_is_a_function():
+    pictures = [env.episode_picture for env in ENVS.values() if env.episode_picture is not None]
+    assert pictures and all(callable(pkgutil.resolve_name(path)) for path in pictures)
 
 
 def test_a_third_spec_in_envs_is_found_by_its_short_name(monkeypatch):
