@@ -115,11 +115,10 @@ def build_play_parser() -> argparse.ArgumentParser:
 
 
 def _session_config(args: argparse.Namespace, keep_failures: bool, need_role: bool, env: str = "fetch_quest"):
-    from cogail_lerobot.envs import handover
-    from cogail_lerobot.envs.fetch_quest import gym_env
+    from cogail_lerobot.envs.simulators import env_named
     from cogail_lerobot.humans.session import SessionConfig
 
-    rate = handover.FPS if env == "handover" else gym_env.FPS
+    rate = env_named(env).fps
     return SessionConfig(
         episodes=args.episodes,
         strategy=args.strategy,
