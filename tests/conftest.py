@@ -165,3 +165,12 @@ def run_lerobot_eval(checkpoint: Path, out: Path, *flags: str, env: dict[str, st
     ]
     subprocess.run(command, check=True, env={**os.environ, **(env or {})}, timeout=600)
     return json.loads((out / "eval_info.json").read_text())["overall"]
+
+
+@pytest.fixture(scope="module")
+def local_ray():
+    """A local Ray instance of 2 CPUs (what CI machines have) for one test module."""
+    ray = pytest.importorskip("ray", reason="Ray is an optional extra: pip install -e '.[ray]'")
+    ray.init(num_cpus=2, include_dashboard=False)
+    yield ray
+    ray.shutdown()

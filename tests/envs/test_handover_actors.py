@@ -15,15 +15,6 @@ from cogail_lerobot.envs.handover.vector import HandoverVectorSim
 MAX_STEPS = 4
 
 
-@pytest.fixture(scope="module")
-def local_ray():
-    """A local Ray instance of 2 CPUs: one per actor."""
-    ray = pytest.importorskip("ray", reason="Ray is an optional extra: pip install -e '.[ray]'")
-    ray.init(num_cpus=2, include_dashboard=False)
-    yield ray
-    ray.shutdown()
-
-
 def _episodes(sim: HandoverVectorSim, actions: np.ndarray) -> list[dict[str, np.ndarray]]:
     """Every step's result, a masked reset halfway and a role change that the next episodes pick up."""
     steps = [{"states": sim.reset(), "roles": sim.roles.copy()}]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import shutil
 import subprocess
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -50,3 +51,27 @@ def read_xwd(path: Path) -> np.ndarray:
     pixels = rows[:, : 4 * width].reshape(height, width, 4)
     little = int(header[7]) == 0  # byte order LSBFirst: B, G, R, pad in memory
     return pixels[..., [2, 1, 0]] if little else pixels[..., [1, 2, 3]]
+
+
+def session_updates(live: list) -> Iterator[tuple[object, int]]:
+    """The newest session of ``live`` and the steps it has played, each time its phase, kept episodes or
+    played steps change (polled: the session runs in another thread)."""
+    seen = None
+    while True:
+        current = live[-1] if live else None
+        tick = (
+            None
+            if current is None
+            else (current.phase, len(current.kept), len(getattr(current, "_actions", [])))
+        )
+        if current is None or tick == seen:
+            time.sleep(0.005)
+            continue
+        seen = tick
+        yield current, tick[2]
+
+
+def capture_window(wid: str, xwd: Path) -> None:
+    """The X server's picture of window ``wid`` into ``xwd``, then the session's own screenshot (F12)."""
+    subprocess.run(["xwd", "-id", wid, "-out", str(xwd)], check=True)
+    subprocess.run(["xdotool", "key", "F12"], check=True)

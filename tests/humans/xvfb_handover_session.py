@@ -13,15 +13,14 @@ episode the whole X window is saved with ``xwd`` to XWD_FILE and F12 takes the c
 from __future__ import annotations
 
 import os
-import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from handover_keybot import HandoverKeyBot  # noqa: E402
+from xvfb import capture_window, session_updates  # noqa: E402
 from xvfb_session import window_id, xdotool  # noqa: E402
 
 from cogail_lerobot.humans import commands, handover_session  # noqa: E402
@@ -42,18 +41,8 @@ class Watched(handover_session.HandoverSession):
 def type_keys(episodes: int, xwd: Path) -> None:
     wid = window_id("cogail ")
     xdotool("windowfocus", "--sync", wid)
-    seen, shot, played, bot = None, False, 0, None
-    while True:
-        current = live[-1] if live else None
-        tick = (
-            None
-            if current is None
-            else (current.phase, len(current.kept), len(getattr(current, "_actions", [])))
-        )
-        if current is None or tick == seen:
-            time.sleep(0.005)
-            continue
-        seen = tick
+    shot, played, bot = False, 0, None
+    for current, steps in session_updates(live):
         if current.phase == "choose":
             if played == episodes:
                 xdotool("key", "Escape")
@@ -66,10 +55,9 @@ def type_keys(episodes: int, xwd: Path) -> None:
             strokes = [X_KEYS.get(k, k) for k in bot.keys(current.state)]
             if strokes:
                 xdotool("key", *strokes)
-            if not shot and tick[2] >= SHOT_STEP:
+            if not shot and steps >= SHOT_STEP:
                 shot = True
-                subprocess.run(["xwd", "-id", wid, "-out", str(xwd)], check=True)
-                xdotool("key", "F12")
+                capture_window(wid, xwd)
 
 
 def main() -> int:

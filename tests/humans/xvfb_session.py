@@ -23,6 +23,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from keybot import DIRECTIONS, KeyBot  # noqa: E402
+from xvfb import capture_window, session_updates  # noqa: E402
 
 from cogail_lerobot.humans import commands, session  # noqa: E402
 
@@ -58,18 +59,8 @@ def type_keys(players: int, strategies: list[int], xwd: Path) -> None:
     wid = window_id("cogail ")
     xdotool("windowfocus", "--sync", wid)
     held: set[str] = set()
-    bot, seen, shot = None, None, False
-    while True:
-        current = live[-1] if live else None
-        tick = (
-            None
-            if current is None
-            else (current.phase, len(current.kept), len(getattr(current, "_actions", [])))
-        )
-        if current is None or tick == seen:
-            time.sleep(0.005)
-            continue
-        seen = tick
+    bot, shot = None, False
+    for current, steps in session_updates(live):
         if current.phase == "choose":
             if not strategies:
                 xdotool("key", "Escape")
@@ -90,10 +81,9 @@ def type_keys(players: int, strategies: list[int], xwd: Path) -> None:
             if want - held:
                 xdotool("keydown", *sorted(want - held))
             held = want
-            if not shot and tick[2] >= SHOT_STEP:
+            if not shot and steps >= SHOT_STEP:
                 shot = True
-                subprocess.run(["xwd", "-id", wid, "-out", str(xwd)], check=True)
-                xdotool("key", "F12")
+                capture_window(wid, xwd)
 
 
 def main() -> int:

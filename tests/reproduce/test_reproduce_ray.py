@@ -22,15 +22,6 @@ from cogail_lerobot.reproduce.recipes import load_experiment
 from cogail_lerobot.reproduce.runs import LOG_FILE
 
 
-@pytest.fixture(scope="module")
-def local_ray():
-    """One local Ray instance of 2 CPUs for the module's trials (what CI machines have)."""
-    ray = pytest.importorskip("ray", reason="Ray is an optional extra: pip install -e '.[ray]'")
-    ray.init(num_cpus=2, include_dashboard=False)
-    yield ray
-    ray.shutdown()
-
-
 def _recipe(tmp_path: Path, policy: str = "cogail_alpha1", **train) -> Path:
     """fig7's recipe cut down to one variant, alpha-1 by default, with extra ``cogail train`` settings."""
     raw = yaml.safe_load(Path(load_experiment("fig7").path).read_text())
