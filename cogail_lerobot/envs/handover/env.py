@@ -17,6 +17,7 @@ from gymnasium import spaces
 from robosuite.utils.binding_utils import MjRenderContextOffscreen
 
 from cogail_lerobot.envs.handover import FPS, TASK_DESCRIPTION
+from cogail_lerobot.envs.handover.controller import DEFAULT_CONTROLLER
 from cogail_lerobot.envs.handover.state import ACTION_DIM, ACTION_NAMES, STATE_DIM, frame_state
 from cogail_lerobot.envs.handover.task import HOLD_STEPS, ROLES, HandoverTask, check_role
 
@@ -35,8 +36,10 @@ class HandoverEnv(gym.Env):
             episode; setting ``role_setting`` changes it for the following ones.
         render_mode: ``"rgb_array"`` for videos (needs ``MUJOCO_GL=egl`` or ``osmesa`` headless), or None.
         hold_steps: steps the handed-over state must last to succeed.
-        hard_reset: rebuild the MuJoCo model at every reset so each episode draws its hammer size
-            (~0.4 s); ``False`` keeps the hammer of the first scene and resets in milliseconds.
+        hard_reset: rebuild the MuJoCo model at every reset (~0.6 s); ``False`` swaps each episode's
+            hammer into the compiled scene (~15 ms), which gives the same scene for the same seed.
+        controller: the arms' controller, ``"osc"`` (robosuite's OSC_POSE) or ``"osc_held"`` (the same
+            law with its matrices held over each control step, about twice as fast).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": FPS}
@@ -48,6 +51,7 @@ class HandoverEnv(gym.Env):
         render_mode: str | None = None,
         hold_steps: int = HOLD_STEPS,
         hard_reset: bool = True,
+        controller: str = DEFAULT_CONTROLLER,
     ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
@@ -56,7 +60,10 @@ class HandoverEnv(gym.Env):
         self.render_mode = render_mode
         self.role_setting = role
         self.sim = HandoverTask(
-            role=0 if role is None else role, hold_steps=hold_steps, hard_reset=hard_reset
+            role=0 if role is None else role,
+            hold_steps=hold_steps,
+            hard_reset=hard_reset,
+            controller=controller,
         )
         """The robosuite environment behind this face."""
         self.action_space = spaces.Box(-1.0, 1.0, shape=(ACTION_DIM,), dtype=np.float32)

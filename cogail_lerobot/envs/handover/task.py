@@ -9,19 +9,20 @@ frames, so one seed gives mirror images of one scene in the two roles.
 
 from __future__ import annotations
 
-import copy
-from functools import cache
+from collections import OrderedDict
 
 import mujoco
 import numpy as np
-from robosuite.controllers import load_composite_controller_config
 from robosuite.environments.manipulation.two_arm_handover import TwoArmHandover
 from robosuite.models.arenas import TableArena
 from robosuite.models.objects import HammerObject
 from robosuite.models.tasks import ManipulationTask
+from robosuite.robots import FixedBaseRobot
 from robosuite.utils import transform_utils
 
 from cogail_lerobot.envs.handover import FPS
+from cogail_lerobot.envs.handover.controller import DEFAULT_CONTROLLER, check_controller, controller_config
+from cogail_lerobot.envs.handover.hammer import swap_hammer
 from cogail_lerobot.envs.handover.state import ARM_ACTION_DIM
 
 HUMAN_GIVES, ROBOT_GIVES = 0, 1
@@ -59,19 +60,6 @@ the hammer's centre of mass. The other way round the hammer pivots in the receiv
 giver lets go and its head catches the giver's opening fingers."""
 
 
-def controller_config() -> dict:
-    """The Panda's default composite controller with world-frame OSC_POSE deltas (robosuite's default
-    frame is the arm's base, which differs between the two facing arms). A fresh copy per call."""
-    return copy.deepcopy(_world_frame_controller())
-
-
-@cache
-def _world_frame_controller() -> dict:
-    config = load_composite_controller_config(robot="Panda")
-    config["body_parts"]["right"]["input_ref_frame"] = "world"
-    return config
-
-
 def check_role(role: int) -> int:
     if isinstance(role, bool) or not isinstance(role, int | np.integer) or int(role) not in ROLES:
         raise ValueError(
@@ -93,6 +81,25 @@ class _Hammer(HammerObject):
         return super()._get_geom_attrs()
 
 
+class _Panda(FixedBaseRobot):
+    """robosuite's fixed-base robot with its action size computed once per controller load.
+
+    robosuite asks every robot's ``action_dim`` three times per physics substep (two asserts and the
+    action split), and each time rebuilds the composite controller's action limits: a tenth of a step."""
+
+    _action_dim: int | None = None
+
+    def _load_controller(self) -> None:
+        super()._load_controller()
+        self._action_dim = None
+
+    @property
+    def action_dim(self) -> int:
+        if self._action_dim is None:
+            self._action_dim = super().action_dim
+        return self._action_dim
+
+
 class HandoverTask(TwoArmHandover):
     """Two Panda arms hand a hammer over; ``role`` (applied at the next reset) says who gives.
 
@@ -100,8 +107,11 @@ class HandoverTask(TwoArmHandover):
         role: 0 = the human (arm 0) gives, 1 = the robot (arm 1) gives.
         rng: generator of the scenes (joint noise, hammer size and pose); the gym env passes its own.
         hold_steps: steps the handed-over state must last before the episode succeeds.
-        hard_reset: rebuild the model at every reset, which draws a new hammer size (~0.4 s); without it
-            the hammer keeps the size drawn at construction and a reset takes a few milliseconds.
+        hard_reset: rebuild the model at every reset (~0.6 s); without it each reset draws its hammer
+            all the same and swaps it into the compiled scene (``hammer.swap_hammer``, ~15 ms), which
+            gives the scene a hard reset gives for the same generator state.
+        controller: the arms' controller, ``"osc"`` (robosuite's OSC_POSE) or ``"osc_held"`` (its
+            matrices held over each control step; see ``controller.py``).
     """
 
     def __init__(
@@ -110,18 +120,20 @@ class HandoverTask(TwoArmHandover):
         rng: np.random.Generator | None = None,
         hold_steps: int = HOLD_STEPS,
         hard_reset: bool = True,
+        controller: str = DEFAULT_CONTROLLER,
     ):
         if hold_steps < 1:
             raise ValueError(f"hold_steps must be at least 1, got {hold_steps}.")
         self.role = check_role(role)
         self.scene_rng = rng if rng is not None else np.random.default_rng()
         self.hold_steps = hold_steps
+        self.controller = check_controller(controller)
         self._scene_role = self.role
         self._task_info_time = -1.0
         super().__init__(
             robots=["Panda", "Panda"],
             env_configuration="opposed",
-            controller_configs=controller_config(),
+            controller_configs=controller_config(controller),
             initialization_noise=None,
             prehensile=True,
             use_camera_obs=False,
@@ -142,6 +154,16 @@ class HandoverTask(TwoArmHandover):
     @property
     def receiver(self) -> int:
         return 1 - self._scene_role
+
+    def _load_robots(self) -> None:
+        for index, (name, config) in enumerate(zip(self.robot_names, self.robot_configs, strict=True)):
+            self.robots[index] = _Panda(robot_type=name, idn=index, **config)
+            self.robots[index].load_model()
+
+    def _setup_observables(self) -> OrderedDict:
+        # The gym env reads its state from the simulation (``state.frame_state``); robosuite's observables
+        # would be sampled at every physics substep for nothing.
+        return OrderedDict()
 
     def _load_model(self) -> None:
         # The robots' loader, then our own arena and hammer: TwoArmHandover's draws its hammer and
@@ -164,20 +186,30 @@ class HandoverTask(TwoArmHandover):
             pos=[0.8894354364730311, -3.481824231498976e-08, 1.7383813133506494],
             quat=[0.6530981063842773, 0.2710406184196472, 0.27104079723358154, 0.6530979871749878],
         )
+        self.hammer = self._draw_hammer()
+        self.model = ManipulationTask(
+            mujoco_arena=arena,
+            mujoco_robots=[robot.robot_model for robot in self.robots],
+            mujoco_objects=self.hammer,
+        )
+
+    def _draw_hammer(self) -> _Hammer:
         rng = self.scene_rng
         radius = rng.uniform(*HAMMER_SIZES["handle_radius"])
-        self.hammer = _Hammer(
+        return _Hammer(
             head_ratio=rng.uniform(*HAMMER_HEAD_RATIO),
             handle_radius=radius,
             handle_length=rng.uniform(*HAMMER_SIZES["handle_length"]),
             handle_density=rng.uniform(*HAMMER_DENSITY),
             handle_friction=rng.uniform(*HAMMER_FRICTION),
         )
-        self.model = ManipulationTask(
-            mujoco_arena=arena,
-            mujoco_robots=[robot.robot_model for robot in self.robots],
-            mujoco_objects=self.hammer,
-        )
+
+    def reset(self) -> dict:
+        if not self.hard_reset:
+            # The hammer a hard reset would build, drawn at the same point of the generator's stream.
+            self.hammer = self._draw_hammer()
+            swap_hammer(self.sim.model._model, self.sim.data._data, self.hammer)
+        return super().reset()
 
     def _setup_references(self) -> None:
         super()._setup_references()
