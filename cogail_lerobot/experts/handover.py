@@ -32,7 +32,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from cogail_lerobot.data.episode import Episode
-from cogail_lerobot.envs.handover import MAX_STEPS
+from cogail_lerobot.envs.handover import DEFAULT_CONTROLLER, MAX_STEPS
 from cogail_lerobot.envs.handover.env import TASK_DESCRIPTION, HandoverEnv
 from cogail_lerobot.envs.handover.state import (
     ACTION_DIM,
@@ -522,12 +522,13 @@ def demonstrate(
     max_steps: int = MAX_STEPS,
     workers: int | None = 1,
     progress: bool = False,
+    controller: str = DEFAULT_CONTROLLER,
 ) -> list[Episode]:
     """Play one scripted episode per (strategy, role, seed); the same triple always gives the same episode.
 
     ``workers`` > 1 spreads the episodes over that many processes (``None``: one per core); failed
     episodes are returned too, with ``success=False`` and ``extra["failure"]`` in ``{"dropped",
-    "unstable", "timeout"}``.
+    "unstable", "timeout"}``. ``controller``: the arms' (``envs.handover.CONTROLLERS``).
     """
     strategies, roles, seeds = _check_requests(strategies, roles, seeds, max_steps)
     jobs = list(zip(strategies, roles, seeds, strict=True))
@@ -537,7 +538,7 @@ def demonstrate(
     bar = tqdm(total=len(jobs), desc="handover demonstrations", unit="episode", disable=not progress)
     with bar:
         if workers <= 1:
-            env = HandoverEnv()
+            env = HandoverEnv(controller=controller)
             try:
                 episodes = []
                 for strategy, role, seed in jobs:
@@ -547,7 +548,10 @@ def demonstrate(
             finally:
                 env.close()
         with ProcessPoolExecutor(
-            max_workers=workers, mp_context=worker_context(__name__), initializer=_start_worker
+            max_workers=workers,
+            mp_context=worker_context(__name__),
+            initializer=_start_worker,
+            initargs=(controller,),
         ) as pool:
             futures = [pool.submit(_play_in_worker, *job, max_steps) for job in jobs]
             for future in futures:
@@ -581,9 +585,9 @@ def _check_strategies(strategies) -> list[int]:
 _worker_env: HandoverEnv | None = None
 
 
-def _start_worker() -> None:
+def _start_worker(controller: str) -> None:
     global _worker_env
-    _worker_env = HandoverEnv()
+    _worker_env = HandoverEnv(controller=controller)
 
 
 def _play_in_worker(strategy: int, role: int, seed: int, max_steps: int) -> Episode:

@@ -13,6 +13,14 @@ MAX_STEPS = 300
 """Default episode cap: 15 s at 20 Hz."""
 BACKENDS = ("process", "ray")
 """What the simulator workers of a batch can be (``HandoverVectorSim(backend=...)``, ``env.backend``)."""
+CONTROLLERS = ("osc", "osc_held")
+"""The arms' controllers (``envs.handover.controller``): ``osc`` is robosuite's OSC_POSE, everything
+recomputed every physics substep; ``osc_held`` the same law with its matrices held over each control step
+(about twice the env steps/s, tracking robosuite's within a few mm)."""
+DEFAULT_CONTROLLER = "osc_held"
+"""The controller of new handover datasets and of envs no dataset constrains."""
+DATASET_CONTROLLER_BEFORE_OPTION = "osc"
+"""The controller of datasets whose recipe names none: they were made before the option existed."""
 TASK_DESCRIPTION = (
     "Hand the hammer over: the giver lifts it off the table and the receiver takes it by the handle."
 )

@@ -9,7 +9,8 @@ limits, world-frame deltas, the "achieved"-pose goal and the gripper stay robosu
 robosuite way: the composite controller ``HELD_OSC`` (registered with robosuite) builds it for the arm
 and robosuite's own part controllers for everything else.
 
-A dataset records which controller made it (``recipe.controller``); see docs/handover_training.md.
+A dataset records which controller made it (its recipe's ``controller``); training and replay take
+the dataset's (``envs.simulators``). See docs/handover_training.md.
 """
 
 from __future__ import annotations
@@ -28,12 +29,9 @@ from robosuite.controllers.parts.arm.osc import OperationalSpaceController
 from robosuite.controllers.parts.controller import Controller
 from robosuite.utils.control_utils import opspace_matrices, orientation_error
 
-STOCK, HELD = "osc", "osc_held"
-CONTROLLERS = (STOCK, HELD)
-"""``osc``: robosuite's OSC_POSE, everything recomputed per substep; ``osc_held``: its matrices held
-over the control step (about 2x the env steps/s, tracking robosuite's within a few mm)."""
-DEFAULT_CONTROLLER = HELD
-"""The controller of new handover datasets and of envs that no dataset constrains."""
+from cogail_lerobot.envs.handover import CONTROLLERS, DEFAULT_CONTROLLER
+
+STOCK, HELD = CONTROLLERS
 NULLSPACE_KP = 10.0
 """robosuite's nullspace gain toward the initial joints (``control_utils.nullspace_torques``' default)."""
 

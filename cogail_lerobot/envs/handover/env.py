@@ -16,8 +16,7 @@ import numpy as np
 from gymnasium import spaces
 from robosuite.utils.binding_utils import MjRenderContextOffscreen
 
-from cogail_lerobot.envs.handover import FPS, TASK_DESCRIPTION
-from cogail_lerobot.envs.handover.controller import DEFAULT_CONTROLLER
+from cogail_lerobot.envs.handover import DEFAULT_CONTROLLER, FPS, TASK_DESCRIPTION
 from cogail_lerobot.envs.handover.state import ACTION_DIM, ACTION_NAMES, STATE_DIM, frame_state
 from cogail_lerobot.envs.handover.task import HOLD_STEPS, ROLES, HandoverTask, check_role
 

@@ -20,8 +20,8 @@ from robosuite.models.tasks import ManipulationTask
 from robosuite.robots import FixedBaseRobot
 from robosuite.utils import transform_utils
 
-from cogail_lerobot.envs.handover import FPS
-from cogail_lerobot.envs.handover.controller import DEFAULT_CONTROLLER, check_controller, controller_config
+from cogail_lerobot.envs.handover import DEFAULT_CONTROLLER, FPS
+from cogail_lerobot.envs.handover.controller import check_controller, controller_config
 from cogail_lerobot.envs.handover.hammer import swap_hammer
 from cogail_lerobot.envs.handover.state import ARM_ACTION_DIM
 

@@ -21,7 +21,7 @@ from gymnasium.vector import AsyncVectorEnv, AutoresetMode, SyncVectorEnv
 from gymnasium.wrappers import TimeLimit
 
 from cogail_lerobot.envs.fetch_quest.simulator import StepResult
-from cogail_lerobot.envs.handover import BACKENDS, MAX_STEPS
+from cogail_lerobot.envs.handover import BACKENDS, DEFAULT_CONTROLLER, MAX_STEPS
 from cogail_lerobot.envs.handover.env import HandoverEnv
 from cogail_lerobot.envs.handover.state import ACTION_DIM, STATE_DIM
 from cogail_lerobot.envs.handover.task import HOLD_STEPS
@@ -61,6 +61,7 @@ class HandoverVectorSim:
         render_mode: the envs' ``render_mode`` (``"rgb_array"``: each env's ``render()`` draws its camera).
         backend: what the workers are: "process" (this machine's processes) or "ray" (Ray actors spread
             over the nodes of the cluster; the same episodes for the same seeds).
+        controller: the arms' controller, ``"osc"`` or ``"osc_held"`` (see ``envs.handover.CONTROLLERS``).
         ray_address: with "ray", the cluster to join when this process is in none yet (default: Ray's own
             choice, see ``ray.init``: ``$RAY_ADDRESS``, the cluster started on this node, else a new one).
     """
@@ -78,6 +79,7 @@ class HandoverVectorSim:
         render_mode: str | None = None,
         backend: str = "process",
         ray_address: str | None = None,
+        controller: str = DEFAULT_CONTROLLER,
     ):
         if backend not in BACKENDS:
             raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}.")
@@ -97,7 +99,10 @@ class HandoverVectorSim:
         per_env = _per_env(roles, num_envs)
         for role in per_env:
             HandoverEnv.check_role_setting(role)
-        make = [partial(_make_env, role, max_steps, hold_steps, hard_reset, render_mode) for role in per_env]
+        make = [
+            partial(_make_env, role, max_steps, hold_steps, hard_reset, render_mode, controller)
+            for role in per_env
+        ]
         if in_process:
             self.envs = SyncVectorEnv(make, autoreset_mode=AutoresetMode.SAME_STEP)
         elif backend == "ray":
@@ -225,7 +230,18 @@ def _per_env(roles: RoleSetting, num_envs: int) -> list[int | None]:
 
 
 def _make_env(
-    role: int | None, max_steps: int, hold_steps: int, hard_reset: bool, render_mode: str | None
+    role: int | None,
+    max_steps: int,
+    hold_steps: int,
+    hard_reset: bool,
+    render_mode: str | None,
+    controller: str,
 ) -> TimeLimit:
-    env = HandoverEnv(role=role, render_mode=render_mode, hold_steps=hold_steps, hard_reset=hard_reset)
+    env = HandoverEnv(
+        role=role,
+        render_mode=render_mode,
+        hold_steps=hold_steps,
+        hard_reset=hard_reset,
+        controller=controller,
+    )
     return TimeLimit(env, max_steps)
