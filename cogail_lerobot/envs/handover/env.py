@@ -35,8 +35,8 @@ class HandoverEnv(gym.Env):
             episode; setting ``role_setting`` changes it for the following ones.
         render_mode: ``"rgb_array"`` for videos (needs ``MUJOCO_GL=egl`` or ``osmesa`` headless), or None.
         hold_steps: steps the handed-over state must last to succeed.
-        hard_reset: rebuild the MuJoCo model at every reset (~0.6 s); ``False`` swaps each episode's
-            hammer into the compiled scene (~15 ms), which gives the same scene for the same seed.
+        hard_reset: rebuild the MuJoCo model at every reset (~0.6 s); ``False`` (the default) swaps each
+            episode's hammer into the compiled scene (~15 ms), which gives the same episode for a seed.
         controller: the arms' controller, ``"osc"`` (robosuite's OSC_POSE) or ``"osc_held"`` (the same
             law with its matrices held over each control step, about twice as fast).
     """
@@ -49,7 +49,7 @@ class HandoverEnv(gym.Env):
         role: int | None = 0,
         render_mode: str | None = None,
         hold_steps: int = HOLD_STEPS,
-        hard_reset: bool = True,
+        hard_reset: bool = False,
         controller: str = DEFAULT_CONTROLLER,
     ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:

@@ -107,9 +107,9 @@ class HandoverTask(TwoArmHandover):
         role: 0 = the human (arm 0) gives, 1 = the robot (arm 1) gives.
         rng: generator of the scenes (joint noise, hammer size and pose); the gym env passes its own.
         hold_steps: steps the handed-over state must last before the episode succeeds.
-        hard_reset: rebuild the model at every reset (~0.6 s); without it each reset draws its hammer
-            all the same and swaps it into the compiled scene (``hammer.swap_hammer``, ~15 ms), which
-            gives the scene a hard reset gives for the same generator state.
+        hard_reset: rebuild the model at every reset (~0.6 s). Without it (the default) each reset
+            draws its hammer all the same and swaps it into the compiled scene (``hammer.swap_hammer``,
+            ~15 ms): the same model, scene and episode as a hard reset from the same generator state.
         controller: the arms' controller, ``"osc"`` (robosuite's OSC_POSE) or ``"osc_held"`` (its
             matrices held over each control step; see ``controller.py``).
     """
@@ -119,7 +119,7 @@ class HandoverTask(TwoArmHandover):
         role: int = HUMAN_GIVES,
         rng: np.random.Generator | None = None,
         hold_steps: int = HOLD_STEPS,
-        hard_reset: bool = True,
+        hard_reset: bool = False,
         controller: str = DEFAULT_CONTROLLER,
     ):
         if hold_steps < 1:

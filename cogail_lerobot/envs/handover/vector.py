@@ -61,6 +61,8 @@ class HandoverVectorSim:
         render_mode: the envs' ``render_mode`` (``"rgb_array"``: each env's ``render()`` draws its camera).
         backend: what the workers are: "process" (this machine's processes) or "ray" (Ray actors spread
             over the nodes of the cluster; the same episodes for the same seeds).
+        hard_reset: rebuild each env's model at every reset instead of swapping the hammer (see
+            ``HandoverEnv``; the same episodes, ~40x slower resets).
         controller: the arms' controller, ``"osc"`` or ``"osc_held"`` (see ``envs.handover.CONTROLLERS``).
         ray_address: with "ray", the cluster to join when this process is in none yet (default: Ray's own
             choice, see ``ray.init``: ``$RAY_ADDRESS``, the cluster started on this node, else a new one).
@@ -72,7 +74,7 @@ class HandoverVectorSim:
         roles: RoleSetting = 0,
         max_steps: int = MAX_STEPS,
         hold_steps: int = HOLD_STEPS,
-        hard_reset: bool = True,
+        hard_reset: bool = False,
         seed: int | None = None,
         context: str | None = None,
         in_process: bool = False,
