@@ -65,6 +65,10 @@ class Recipe:
     strategy label and role."""
     roles: list[int] = field(default_factory=list)
     """Handover: the roles every count of ``episodes`` is played in (0 = the human gives, 1 = the robot)."""
+    controller: str | None = None
+    """Handover: the arms' controller, ``osc`` (robosuite's OSC_POSE) or ``osc_held`` (the default,
+    ``envs.handover.DEFAULT_CONTROLLER``). The built dataset's provenance records it, and training and
+    replay on the dataset run it (``TrainingEnv.for_dataset``)."""
     src: str | None = None
     """Original: folder holding the ``<id>.txt`` demo files (relative paths: to the working directory)."""
     splits: dict[str, list[list[int]]] = field(default_factory=dict)
@@ -84,6 +88,11 @@ class Recipe:
                 f"Recipe {self.name!r}: 'roles' applies to handover_scripted recipes only; a {self.source} "
                 "recipe's role labels come from its strategies or its data."
             )
+        if self.controller is not None and self.source != "handover_scripted":
+            raise ValueError(
+                f"Recipe {self.name!r}: 'controller' applies to handover_scripted recipes only (the arms' "
+                f"controller); a {self.source} recipe has none."
+            )
         if self.source in SCRIPTED_SOURCES:
             self._check_scripted()
         else:
@@ -91,8 +100,16 @@ class Recipe:
 
     def _check_scripted(self) -> None:
         if self.source == "handover_scripted":
-            from cogail_lerobot.envs.handover import FPS
+            from cogail_lerobot.envs.handover import CONTROLLERS, DEFAULT_CONTROLLER, FPS
             from cogail_lerobot.experts.handover import NUM_STRATEGIES
+
+            if self.controller is None:
+                self.controller = DEFAULT_CONTROLLER  # recorded as such in the dataset's provenance
+            if self.controller not in CONTROLLERS:
+                raise ValueError(
+                    f"Recipe {self.name!r}: controller must be one of {CONTROLLERS} (robosuite's OSC_POSE, "
+                    f"or its matrices held over each control step), got {self.controller!r}."
+                )
 
             if self.fps != FPS:
                 raise ValueError(
@@ -320,7 +337,13 @@ def _handover_episodes(
     def play(keys: list[tuple[int, int]], seeds: list[int]) -> list[Episode]:
         roles, strategies = zip(*keys, strict=True) if keys else ((), ())
         return handover.demonstrate(
-            strategies, roles, seeds, max_steps=recipe.max_steps, workers=workers, progress=progress
+            strategies,
+            roles,
+            seeds,
+            max_steps=recipe.max_steps,
+            workers=workers,
+            progress=progress,
+            controller=recipe.controller,
         )
 
     filled, dropped_slots, causes = _fill_slots(recipe, slots, play, "(split, (role, strategy))")

@@ -11,6 +11,8 @@ from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_STATE
 
 from cogail_lerobot.envs.handover import BACKENDS as HANDOVER_BACKENDS
+from cogail_lerobot.envs.handover import CONTROLLERS as HANDOVER_CONTROLLERS
+from cogail_lerobot.envs.handover import DEFAULT_CONTROLLER as HANDOVER_DEFAULT_CONTROLLER
 from cogail_lerobot.envs.simulators import FETCH_QUEST, HANDOVER, TrainingEnv
 
 _NAMESPACE = FETCH_QUEST.gym_id.partition("/")[0]  # every env of the project lives in the cogail namespace
@@ -89,7 +91,11 @@ class HandoverEnvConfig(_CogailEnvConfig):
         fps: playback rate of rendered rollouts (eval videos); the arms always run at 20 Hz.
         episode_length: step cap applied by gymnasium's ``TimeLimit``.
         role: who gives, 0 = the human (arm 0), 1 = the robot (arm 1), or null to draw it per episode.
-        hard_reset: rebuild the MuJoCo model at every reset, drawing a new hammer size (~0.4 s a reset).
+        hard_reset: rebuild the MuJoCo model at every reset (~0.6 s) instead of swapping the seed's hammer
+            into the compiled scene (~15 ms); both give the same episodes.
+        controller: the arms' controller, "osc" (robosuite's OSC_POSE) or "osc_held" (its matrices held
+            over each control step, about twice as fast), or null: the dataset's in training and replay
+            (a dataset records which controller made it), else "osc_held".
         render_mode: ``"rgb_array"`` for eval videos (headless: ``MUJOCO_GL=egl``), or ``None``.
         backend: the trainer's simulator workers: "process" (one process per episode on this machine) or
             "ray" (one Ray actor per episode, anywhere in a Ray cluster; needs the ``ray`` extra).
@@ -101,7 +107,8 @@ class HandoverEnvConfig(_CogailEnvConfig):
     fps: int = HANDOVER.fps
     episode_length: int = HANDOVER.max_steps
     role: int | None = 0
-    hard_reset: bool = True
+    hard_reset: bool = False
+    controller: str | None = None
     backend: str = "process"
     ray_address: str | None = None
     features: dict[str, PolicyFeature] = field(default_factory=lambda: _features(HANDOVER))
@@ -113,6 +120,11 @@ class HandoverEnvConfig(_CogailEnvConfig):
             raise ValueError(
                 f"role must be 0 (the human gives), 1 (the robot gives) or null, got {self.role!r}."
             )
+        if self.controller not in (None, *HANDOVER_CONTROLLERS):
+            raise ValueError(
+                f"controller must be one of {HANDOVER_CONTROLLERS} or null (the dataset's), got "
+                f"{self.controller!r}."
+            )
         if self.backend not in HANDOVER_BACKENDS:
             raise ValueError(
                 f"backend must be one of {HANDOVER_BACKENDS} (the simulator workers), got {self.backend!r}."
@@ -120,4 +132,9 @@ class HandoverEnvConfig(_CogailEnvConfig):
 
     @property
     def gym_kwargs(self) -> dict:
-        return {**super().gym_kwargs, "role": self.role, "hard_reset": self.hard_reset}
+        return {
+            **super().gym_kwargs,
+            "role": self.role,
+            "hard_reset": self.hard_reset,
+            "controller": self.controller or HANDOVER_DEFAULT_CONTROLLER,
+        }

@@ -13,11 +13,12 @@ from it, and the viz draws each env's episodes with the scene it names, so a new
 
 from __future__ import annotations
 
+import dataclasses
 import os
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 from lerobot.envs.configs import EnvConfig
@@ -104,6 +105,12 @@ class TrainingEnv:
     human_hold_columns: tuple[int, ...] = ()
     """Columns of the human action that keep their last value while the human holds still (the gripper
     command: a zero would half-open a closed hand); the others are zero."""
+    for_dataset: Callable[[EnvConfig | None, Mapping[str, Any], str], EnvConfig | None] = (
+        lambda env_cfg, recipe, where: env_cfg  # noqa: ARG005  (nothing to match by default)
+    )
+    """(env config or None, the recipe a dataset was built from (``DatasetMetadata.recipe``), the dataset
+    named for errors) -> the env config to play that dataset's episodes in: the handover's takes the
+    dataset's controller and refuses another; Fetch-Quest has nothing to match."""
 
     @property
     def state_dim(self) -> int:
@@ -156,18 +163,35 @@ def _handover_sim(
 
     # The registered config class, since envs/configs.py takes its sizes from this module.
     cfg = EnvConfig.get_choice_class(HANDOVER_ENV)(role=None) if env_cfg is None else env_cfg
-    # A replayed scene needs the hammer its seed draws, which only a hard reset rebuilds.
-    hard_reset = cfg.hard_reset or replay
+    # Every reset, soft or hard, draws its scene (the hammer included) from the episode's seed.
     return HandoverVectorSim(
         num_envs,
         roles=cfg.role,
         max_steps=cfg.episode_length,
-        hard_reset=hard_reset,
+        hard_reset=cfg.hard_reset,
+        controller=cfg.controller or handover.DEFAULT_CONTROLLER,
         seed=seed,
         backend="process" if in_process else cfg.backend,  # in-process players step no workers
         ray_address=cfg.ray_address,
         in_process=in_process,
     )
+
+
+def _handover_for_dataset(env_cfg: EnvConfig | None, recipe: Mapping[str, Any], where: str) -> EnvConfig:
+    """The env config with the arms' controller of the dataset's recipe (one without: robosuite's OSC, the
+    only controller before there was a choice); an explicit other controller is refused."""
+    made_with = recipe.get("controller") or handover.DATASET_CONTROLLER_BEFORE_OPTION
+    cfg = EnvConfig.get_choice_class(HANDOVER_ENV)(role=None) if env_cfg is None else env_cfg
+    if cfg.controller is None:
+        return dataclasses.replace(cfg, controller=made_with)
+    if cfg.controller != made_with:
+        raise ValueError(
+            f"{where} was recorded with the arms' controller {made_with!r}, but the env asks for "
+            f"{cfg.controller!r}: its actions would move the arms differently. Leave env.controller unset "
+            f"to take the dataset's (or set --env.controller={made_with}), or rebuild the dataset with "
+            f"`controller: {cfg.controller}` in its recipe."
+        )
+    return cfg
 
 
 def _handover_scenes(sim: HandoverVectorSim, seeds: np.ndarray, roles: np.ndarray) -> np.ndarray:
@@ -224,6 +248,7 @@ HANDOVER = TrainingEnv(
     "high right",
     scene="cogail_lerobot.viz.scene_handover:HandoverScene",
     human_hold_columns=(handover_state.ARM_ACTIONS.index("gripper"),),
+    for_dataset=_handover_for_dataset,
 )
 ENVS = {env.name: env for env in (FETCH_QUEST, HANDOVER)}
 """The project's envs, by short name."""

@@ -26,8 +26,9 @@ end on their success frame have none, so the relaxed reading is reported beside 
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import torch
@@ -61,6 +62,11 @@ class ReplayDemos:
     """(E,) role label of each demo (the handover: who gives)."""
     strategies: np.ndarray
     """(E,) strategy label of each demo."""
+    recipe: Mapping[str, Any] = field(default_factory=dict)
+    """The recipe the demos' dataset was built from (``DatasetMetadata.recipe``): what the env must match
+    to replay them (``TrainingEnv.for_dataset``; the handover: the arms' controller)."""
+    where: str = "The replayed dataset"
+    """The dataset, named in errors."""
 
     def __len__(self) -> int:
         return len(self.actions)
@@ -128,7 +134,8 @@ def load_replay_demos(
     from its ``robot_type``); seeds and roles come from its ``meta/cogail.json``."""
     if env is None:
         env = dataset_env(dataset.meta.robot_type, f"Dataset {dataset.repo_id!r} at {dataset.root}")
-    records = load_metadata(dataset.root).records
+    metadata = load_metadata(dataset.root)
+    records = metadata.records
     missing = [e for e in episodes if e not in records]
     if missing:
         raise ValueError(
@@ -141,6 +148,8 @@ def load_replay_demos(
         seeds=np.array([records[e].source_id for e in episodes], dtype=np.int64),
         roles=np.array([records[e].role for e in episodes], dtype=np.int64),
         strategies=np.array([records[e].strategy for e in episodes], dtype=np.int64),
+        recipe=metadata.recipe,
+        where=f"Dataset {dataset.repo_id!r} at {dataset.root}",
     )
 
 
@@ -227,6 +236,7 @@ def replay_with(
     if n == 0:
         return result
     batch = replay_batch_size(demos.env, n, workers)
+    env_config = demos.env.for_dataset(env_config, demos.recipe, demos.where)
     with open_simulator(demos.env, env_config, batch, None, replay=True, in_process=in_process) as sim:
         for start in range(0, n, batch):
             rows = np.arange(start, min(start + batch, n))

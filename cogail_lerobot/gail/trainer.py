@@ -21,10 +21,11 @@ from __future__ import annotations
 import logging
 import time
 from collections import defaultdict
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -434,6 +435,10 @@ def _train(cfg: GailTrainConfig) -> TrainResult:
     seconds: dict[str, float] = defaultdict(float)
     env = training_env(cfg.env)
     dataset = prepare_dataset(cfg)
+    # The rollouts run the env the dataset was made in (the handover: its arms' controller).
+    cfg.env = env.for_dataset(
+        cfg.env, _dataset_recipe(dataset), f"Dataset {dataset.repo_id!r} at {dataset.root}"
+    )
     needs_labels = bool(getattr(cfg.policy, "lambda_classifier", 0.0))
     check_dataset_features(dataset, needs_labels, cfg.policy.type, cfg.dataset_recipe or env.recipe, env)
     split = _dataset_split(dataset, getattr(cfg.env, "role", None))
@@ -614,6 +619,14 @@ def prepare_dataset(cfg: GailTrainConfig) -> LeRobotDataset:
             )
         build_if_missing(load_recipe(cfg.dataset_recipe), root, repo_id)
     return LeRobotDataset(repo_id, root=root, video_backend=_VIDEO_BACKEND)
+
+
+def _dataset_recipe(dataset: LeRobotDataset) -> Mapping[str, Any]:
+    """The recipe the dataset was built from; none for a dataset without cogail metadata."""
+    try:
+        return load_metadata(dataset.root).recipe
+    except FileNotFoundError:
+        return {}
 
 
 def _dataset_split(dataset: LeRobotDataset, role: int | None) -> dict[str, list[int]]:
