@@ -25,6 +25,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
+    from lerobot.envs.configs import EnvConfig
+
+    from cogail_lerobot.data.metadata import DatasetMetadata
     from cogail_lerobot.envs.simulators import TrainingEnv
     from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
 
@@ -147,6 +150,15 @@ def open_eval_dataset(args: argparse.Namespace):
     repo_id = args.dataset_repo_id or metadata.repo_id
     dataset = LeRobotDataset(repo_id, root=root, video_backend="pyav")
     return dataset, root, metadata, list(split[args.split])
+
+
+def eval_env_config(env: TrainingEnv, metadata: DatasetMetadata, root: Path, max_steps: int) -> EnvConfig:
+    """The env config of the episodes an evaluation on the dataset at ``root`` plays: its step cap, and
+    what the dataset was made with (the handover: the arms' controller; ``TrainingEnv.for_dataset``)."""
+    from lerobot.envs.configs import EnvConfig
+
+    config = EnvConfig.get_choice_class(env.env_type)(episode_length=max_steps)
+    return env.for_dataset(config, metadata.recipe, f"Dataset at {root}")
 
 
 def dataset_env_of(dataset) -> TrainingEnv:

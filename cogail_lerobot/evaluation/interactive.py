@@ -180,6 +180,7 @@ def play(
     env: TrainingEnv = FETCH_QUEST,
     scene_seeds: np.ndarray | None = None,
     roles: np.ndarray | None = None,
+    env_config: EnvConfig | None = None,
 ) -> InteractiveResult:
     """Play ``num_episodes`` episodes of the robot with ``partner`` (None: self-play), all batched.
 
@@ -198,6 +199,8 @@ def play(
         scene_seeds, roles: (E,) the seed each handover episode's scene is drawn from and who gives in
             it (as a demonstrator's episode of that seed); None: the simulator's own draws. Fetch-Quest
             has one layout and no scene roles.
+        env_config: The env's settings (``harness.eval_env_config``: a dataset's); None: the env's
+            defaults with ``max_steps`` as the step cap.
     """
     policy = robot if isinstance(robot, nn.Module) else None
     if policy is None and (partner is None or record_codes):
@@ -206,7 +209,8 @@ def play(
         raise ValueError("Self-play (no partner) needs prior_codes, one code per episode.")
     seat = robot if policy is None else PolicySeat(policy, codes=prior_codes if partner is None else None)
     in_process = any(getattr(player, "reads_simulation", False) for player in (seat, partner))
-    env_config = EnvConfig.get_choice_class(env.env_type)(episode_length=max_steps)
+    if env_config is None:
+        env_config = EnvConfig.get_choice_class(env.env_type)(episode_length=max_steps)
     diamonds = env.end_tells_strategy  # by which diamond each agent held, and who first
     ends = DiamondRecorder(num_episodes) if diamonds else HandoverFailureRecorder(num_episodes)
     codes = CodesRecorder(max_steps, num_episodes, policy.config.latent_dim) if record_codes else None

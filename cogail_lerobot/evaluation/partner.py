@@ -29,6 +29,7 @@ import math
 from collections.abc import Mapping, Sequence
 
 import numpy as np
+from lerobot.envs.configs import EnvConfig
 
 from cogail_lerobot.data.metadata import DatasetMetadata, EpisodeRecord
 from cogail_lerobot.envs.simulators import TrainingEnv
@@ -118,9 +119,12 @@ def run(args: argparse.Namespace) -> str:
         bc_memories, bc_info = prepare_bc_humans(args, dataset, heldout, records, args.strategies)
 
     demos = load_demo_frames(dataset, heldout)
+    env_config = harness.eval_env_config(env, metadata, root, args.max_steps)
     per_policy = []
     for loaded in policies:
-        outcomes = play_all(loaded.policy, env, strategies, episode_roles, noise_seeds, bc_memories, args)
+        outcomes = play_all(
+            loaded.policy, env, strategies, episode_roles, noise_seeds, bc_memories, args, env_config
+        )
         entry = {**loaded.describe(), **summarize_outcomes(outcomes, strategies, episode_roles, args)}
         if "scripted" in args.partners and loaded.policy is not None:
             entry["partners"]["scripted"]["examples"] = failure_examples(
@@ -201,17 +205,24 @@ def play_all(
     noise_seeds: dict,
     bc_memories,
     args: argparse.Namespace,
+    env_config: EnvConfig | None = None,
 ) -> dict[str, list]:
     """Self-play and every partner, for every evaluation seed: {partner: [InteractiveResult per seed]}.
 
     Episode e of a seed starts from the scene its partner noise seed draws in role ``roles[e]`` (the
     handover; Fetch-Quest has one layout). No policy: the env's scripted robot, whose self-play is the
-    scripted pair."""
+    scripted pair. ``env_config``: the env's settings (``harness.eval_env_config``), None its defaults."""
     n = len(strategies)
     outcomes: dict[str, list[InteractiveResult]] = {SELFPLAY: [], **{k: [] for k in args.partners}}
     for seed in args.seeds:
         seeds = noise_seeds[seed]
-        episodes = {"env": env, "scene_seeds": seeds, "roles": roles, "max_steps": args.max_steps}
+        episodes = {
+            "env": env,
+            "scene_seeds": seeds,
+            "roles": roles,
+            "max_steps": args.max_steps,
+            "env_config": env_config,
+        }
         if policy is None:
             scripted = make_partner("scripted", strategies, seeds, env=env)
             robot = ScriptedRobotSeat.of(env, strategies, seeds)

@@ -183,6 +183,7 @@ def run(args: argparse.Namespace) -> str:
     policies = harness.load_robots(args, env)
     noise_seeds = {seed: partner_seeds(seed, len(old), args.partner_seed_base) for seed in args.seeds}
     check_unused_seeds(metadata, np.concatenate(list(noise_seeds.values())))
+    env_config = harness.eval_env_config(env, metadata, root, args.max_steps)
     bc_memories, bc_info = None, {}
     if args.partner == "bc":
         strategies = sorted({*old.tolist(), *new.tolist()})
@@ -204,7 +205,13 @@ def run(args: argparse.Namespace) -> str:
         runs = []
         for seed in args.seeds:
             seeds = noise_seeds[seed]
-            episodes = {"env": env, "scene_seeds": seeds, "roles": roles, "max_steps": args.max_steps}
+            episodes = {
+                "env": env,
+                "scene_seeds": seeds,
+                "roles": roles,
+                "max_steps": args.max_steps,
+                "env_config": env_config,
+            }
             partner = partner_for(old, seed)
             switcher = Switcher(partner, new, step=step, event=event)
             switched = play(
