@@ -30,8 +30,12 @@ def test_env_type_is_registered_with_lerobot():
         "render_mode": "rgb_array",
         "max_episode_steps": 300,
         "role": 0,
-        "hard_reset": True,
+        "hard_reset": False,
+        "controller": "osc_held",
     }
+    assert HandoverEnvConfig(controller="osc").gym_kwargs["controller"] == "osc"
+    with pytest.raises(ValueError, match="controller must be one of.*'osc_held'.*or null"):
+        HandoverEnvConfig(controller="pd")
 
 
 def test_policy_features_are_a_14d_action_and_28d_state():

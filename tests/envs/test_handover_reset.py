@@ -1,4 +1,4 @@
-"""A soft reset swaps the seed's hammer into the compiled scene: the same model and episode as a hard reset."""
+"""A soft reset swaps the seed's hammer into the compiled scene: the model and episode of a hard reset."""
 
 import mujoco
 import numpy as np

@@ -14,10 +14,11 @@ from lerobot.utils.constants import ACTION, OBS_STATE, PRETRAINED_MODEL_DIR
 
 from cogail_lerobot.data.metadata import load_metadata, load_split
 from cogail_lerobot.data.writer import open_dataset
+from cogail_lerobot.envs.configs import HandoverEnvConfig
 from cogail_lerobot.envs.handover.state import ACTION_DIM, ARM_ACTION_DIM, HISTORY, STATE_DIM
 from cogail_lerobot.envs.simulators import HANDOVER
 from cogail_lerobot.evaluation import commands
-from cogail_lerobot.evaluation.replay import ReplayDemos, load_replay_demos, replay_evaluate
+from cogail_lerobot.evaluation.replay import ReplayDemos, load_replay_demos, replay_evaluate, replay_with
 from cogail_lerobot.policies import CogailConfig
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
 from cogail_lerobot.rollouts.seats import ReplayedHuman
@@ -97,6 +98,15 @@ def test_replay_command_finds_the_handover_in_the_dataset_and_reports_per_role(
     assert set(report["success_rate_by_role"]) == {"0", "1"}
     assert all(1 <= e["length"] <= e["demo_length"] for e in report["episodes"])
     assert "replay success" in capsys.readouterr().out
+
+
+def test_the_dataset_records_its_controller_and_replays_refuse_another(handover_tiny_root, heldout):
+    _, demos = heldout
+    assert load_metadata(handover_tiny_root).recipe["controller"] == "osc_held"  # the default
+    assert demos.recipe["controller"] == "osc_held"
+    other = HandoverEnvConfig(controller="osc")
+    with pytest.raises(ValueError, match="recorded with the arms' controller 'osc_held'.*asks for 'osc'"):
+        replay_with(demos, make_robot=None, human_dim=ARM_ACTION_DIM, env_config=other)
 
 
 def test_replay_command_refuses_a_checkpoint_of_the_other_env(

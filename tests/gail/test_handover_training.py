@@ -53,6 +53,7 @@ def test_tiny_handover_run_trains_the_handover_networks_against_a_least_squares_
     assert policy.model.actor.net[0].in_features == HISTORY * STATE_DIM + 2
     train_config = json.loads((model_dir / "train_config.json").read_text())
     assert train_config["env"]["type"] == "cogail_handover" and train_config["env"]["role"] is None
+    assert train_config["env"]["controller"] == "osc_held"  # the dataset's, recorded for later evaluations
     assert train_config["disc_loss"] == "ls"
     disc = load_file(checkpoints / "last" / "training_state" / "discriminator.safetensors")
     assert disc["net.0.weight"].shape == (64, HISTORY * STATE_DIM + ACTION_DIM)
@@ -60,6 +61,13 @@ def test_tiny_handover_run_trains_the_handover_networks_against_a_least_squares_
     assert [r["update"] for r in rows] == [1, 2] and [r["env_steps"] for r in rows] == [80, 160]
     assert "replay_success" in rows[1] and "selfplay_failure" in rows[0] and "classifier_loss" in rows[0]
     assert json.loads((checkpoints / "best" / "best.json").read_text())["update"] == 2
+
+
+def test_training_refuses_another_controller_than_the_datasets(handover_tiny_root, tmp_path, capsys):
+    argv = [*_args(handover_tiny_root, tmp_path / "run"), "env.controller=osc"]
+    assert commands.main(argv) == commands.EXIT_BAD_INPUT
+    assert "recorded with the arms' controller 'osc_held'" in capsys.readouterr().err
+    assert not (tmp_path / "run" / "checkpoints").exists()
 
 
 def test_worker_processes_end_when_training_stops_with_an_error(handover_tiny_root, tmp_path, monkeypatch):
