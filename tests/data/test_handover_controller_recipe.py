@@ -1,4 +1,4 @@
-"""A handover recipe names the arms' controller; a dataset's episodes replay in the controller that made them."""
+"""A handover recipe names the arms' controller; its dataset replays in the controller that made it."""
 
 import dataclasses
 
