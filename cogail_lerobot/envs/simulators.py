@@ -108,9 +108,9 @@ class TrainingEnv:
     for_dataset: Callable[[EnvConfig | None, Mapping[str, Any], str], EnvConfig | None] = (
         lambda env_cfg, recipe, where: env_cfg  # noqa: ARG005  (nothing to match by default)
     )
-    """(env config or None, the recipe a dataset was built from (``DatasetMetadata.recipe``), the dataset
-    named for errors) -> the env config to play that dataset's episodes in: the handover's takes the
-    dataset's controller and refuses another; Fetch-Quest has nothing to match."""
+    """(env config or None, a dataset's provenance (``DatasetMetadata.provenance``), the dataset named for
+    errors) -> the env config to play that dataset's episodes in: the handover's takes the dataset's
+    controller and refuses another; Fetch-Quest has nothing to match."""
 
     @property
     def state_dim(self) -> int:
@@ -177,10 +177,10 @@ def _handover_sim(
     )
 
 
-def _handover_for_dataset(env_cfg: EnvConfig | None, recipe: Mapping[str, Any], where: str) -> EnvConfig:
-    """The env config with the arms' controller of the dataset's recipe (one without: robosuite's OSC, the
-    only controller before there was a choice); an explicit other controller is refused."""
-    made_with = recipe.get("controller") or handover.DATASET_CONTROLLER_BEFORE_OPTION
+def _handover_for_dataset(env_cfg: EnvConfig | None, provenance: Mapping[str, Any], where: str) -> EnvConfig:
+    """The env config with the arms' controller the dataset was made with (``handover.dataset_controller``);
+    an explicit other controller is refused."""
+    made_with = handover.dataset_controller(provenance, where)
     cfg = EnvConfig.get_choice_class(HANDOVER_ENV)(role=None) if env_cfg is None else env_cfg
     if cfg.controller is None:
         return dataclasses.replace(cfg, controller=made_with)

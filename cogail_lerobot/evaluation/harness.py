@@ -158,7 +158,7 @@ def eval_env_config(env: TrainingEnv, metadata: DatasetMetadata, root: Path, max
     from lerobot.envs.configs import EnvConfig
 
     config = EnvConfig.get_choice_class(env.env_type)(episode_length=max_steps)
-    return env.for_dataset(config, metadata.recipe, f"Dataset at {root}")
+    return env.for_dataset(config, metadata.provenance, f"Dataset at {root}")
 
 
 def dataset_env_of(dataset) -> TrainingEnv:

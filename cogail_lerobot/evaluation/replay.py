@@ -62,9 +62,9 @@ class ReplayDemos:
     """(E,) role label of each demo (the handover: who gives)."""
     strategies: np.ndarray
     """(E,) strategy label of each demo."""
-    recipe: Mapping[str, Any] = field(default_factory=dict)
-    """The recipe the demos' dataset was built from (``DatasetMetadata.recipe``): what the env must match
-    to replay them (``TrainingEnv.for_dataset``; the handover: the arms' controller)."""
+    provenance: Mapping[str, Any] = field(default_factory=dict)
+    """How the demos' dataset was made (``DatasetMetadata.provenance``): what the env must match to
+    replay them (``TrainingEnv.for_dataset``; the handover: the arms' controller)."""
     where: str = "The replayed dataset"
     """The dataset, named in errors."""
 
@@ -148,7 +148,7 @@ def load_replay_demos(
         seeds=np.array([records[e].source_id for e in episodes], dtype=np.int64),
         roles=np.array([records[e].role for e in episodes], dtype=np.int64),
         strategies=np.array([records[e].strategy for e in episodes], dtype=np.int64),
-        recipe=metadata.recipe,
+        provenance=metadata.provenance,
         where=f"Dataset {dataset.repo_id!r} at {dataset.root}",
     )
 
@@ -236,7 +236,7 @@ def replay_with(
     if n == 0:
         return result
     batch = replay_batch_size(demos.env, n, workers)
-    env_config = demos.env.for_dataset(env_config, demos.recipe, demos.where)
+    env_config = demos.env.for_dataset(env_config, demos.provenance, demos.where)
     with open_simulator(demos.env, env_config, batch, None, replay=True, in_process=in_process) as sim:
         for start in range(0, n, batch):
             rows = np.arange(start, min(start + batch, n))

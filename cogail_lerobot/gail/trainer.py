@@ -437,7 +437,7 @@ def _train(cfg: GailTrainConfig) -> TrainResult:
     dataset = prepare_dataset(cfg)
     # The rollouts run the env the dataset was made in (the handover: its arms' controller).
     cfg.env = env.for_dataset(
-        cfg.env, _dataset_recipe(dataset), f"Dataset {dataset.repo_id!r} at {dataset.root}"
+        cfg.env, _dataset_provenance(dataset), f"Dataset {dataset.repo_id!r} at {dataset.root}"
     )
     needs_labels = bool(getattr(cfg.policy, "lambda_classifier", 0.0))
     check_dataset_features(dataset, needs_labels, cfg.policy.type, cfg.dataset_recipe or env.recipe, env)
@@ -621,10 +621,10 @@ def prepare_dataset(cfg: GailTrainConfig) -> LeRobotDataset:
     return LeRobotDataset(repo_id, root=root, video_backend=_VIDEO_BACKEND)
 
 
-def _dataset_recipe(dataset: LeRobotDataset) -> Mapping[str, Any]:
-    """The recipe the dataset was built from; none for a dataset without cogail metadata."""
+def _dataset_provenance(dataset: LeRobotDataset) -> Mapping[str, Any]:
+    """How the dataset was made; nothing known for a dataset without cogail metadata."""
     try:
-        return load_metadata(dataset.root).recipe
+        return load_metadata(dataset.root).provenance
     except FileNotFoundError:
         return {}
 

@@ -192,6 +192,10 @@ def play(argv: list[str]) -> int:
         if kept and args.save is not None:
             input_kind = "robosuite keyboard" if args.env == "handover" else args.input
             provenance = {"source": "play", "policy": who, "input": input_kind}
+            if args.env == "handover":  # the session's arms ran the default controller
+                from cogail_lerobot.envs.handover import DEFAULT_CONTROLLER
+
+                provenance["controller"] = DEFAULT_CONTROLLER
             repo_id = f"cogail/{args.env}_play"
             indices = save_dataset(args.save, kept, 3, provenance, repo_id, env=args.env)
             print(f"saved {len(indices)} episodes to {args.save}")

@@ -231,6 +231,8 @@ def write_role_subsets(
             action_names=names[ACTION],
             robot_type=dataset.meta.robot_type,
             provenance={
+                # What made the episodes (the handover's arms' controller is read from these).
+                **{key: meta.provenance[key] for key in ("recipe", "sessions") if key in meta.provenance},
                 "role_subset_of": {"repo_id": dataset.repo_id, "root": str(dataset.root), "role": role},
                 "source_episodes": [records[i].episode_index for i in mine],
             },

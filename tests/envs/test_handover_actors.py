@@ -31,8 +31,7 @@ def test_ray_actors_run_the_same_episodes_as_worker_processes(local_ray):
     rng = np.random.default_rng(7)
     actions = rng.uniform(-1, 1, (14, 2, ACTION_DIM)).astype(np.float32)  # three episode caps
     runs = {}
-    # Hard resets (the trainer's default): a soft reset keeps the hammer of each env's first model, which
-    # is drawn before any seed arrives, so only hard resets are a function of the seeds on any backend.
+    # Soft resets (the default) draw every scene, the hammer included, from the seeds, as hard ones do.
     for backend in ("process", "ray"):
         with HandoverVectorSim(num_envs=2, roles=[0, 1], max_steps=MAX_STEPS, seed=3, backend=backend) as sim:
             runs[backend] = _episodes(sim, actions)

@@ -103,7 +103,7 @@ def test_replay_command_finds_the_handover_in_the_dataset_and_reports_per_role(
 def test_the_dataset_records_its_controller_and_replays_refuse_another(handover_tiny_root, heldout):
     _, demos = heldout
     assert load_metadata(handover_tiny_root).recipe["controller"] == "osc_held"  # the default
-    assert demos.recipe["controller"] == "osc_held"
+    assert demos.provenance["recipe"]["controller"] == "osc_held"
     other = HandoverEnvConfig(controller="osc")
     with pytest.raises(ValueError, match="recorded with the arms' controller 'osc_held'.*asks for 'osc'"):
         replay_with(demos, make_robot=None, human_dim=ARM_ACTION_DIM, env_config=other)

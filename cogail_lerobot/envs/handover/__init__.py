@@ -4,6 +4,9 @@ This module stays free of robosuite so that registering the env costs nothing; r
 when an env is made.
 """
 
+from collections.abc import Mapping
+from typing import Any
+
 import gymnasium as gym
 
 GYM_ID = "cogail/Handover-v0"
@@ -20,10 +23,26 @@ recomputed every physics substep; ``osc_held`` the same law with its matrices he
 DEFAULT_CONTROLLER = "osc_held"
 """The controller of new handover datasets and of envs no dataset constrains."""
 DATASET_CONTROLLER_BEFORE_OPTION = "osc"
-"""The controller of datasets whose recipe names none: they were made before the option existed."""
+"""The controller of data whose provenance names none: it was made before the option existed."""
 TASK_DESCRIPTION = (
     "Hand the hammer over: the giver lifts it off the table and the receiver takes it by the handle."
 )
+
+
+def dataset_controller(provenance: Mapping[str, Any], where: str) -> str:
+    """The arms' controller a handover dataset was made with, from its ``meta/cogail.json`` provenance:
+    its recipe's and those of the recorded sessions appended to it (each naming none: ``osc``).
+
+    Raises ValueError when its episodes come from more than one controller."""
+    parts = [provenance["recipe"]] if "recipe" in provenance else []
+    parts += list(provenance.get("sessions", []))
+    named = {part.get("controller") or DATASET_CONTROLLER_BEFORE_OPTION for part in parts}
+    if len(named) > 1:
+        raise ValueError(
+            f"{where} holds episodes of the arms' controllers {sorted(named)}; no env can replay both. "
+            "Keep the episodes of one controller in a dataset of their own."
+        )
+    return named.pop() if named else DATASET_CONTROLLER_BEFORE_OPTION
 
 
 def register_gym_env() -> None:
