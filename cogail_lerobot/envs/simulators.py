@@ -106,7 +106,7 @@ class TrainingEnv:
     """Columns of the human action that keep their last value while the human holds still (the gripper
     command: a zero would half-open a closed hand); the others are zero."""
     for_dataset: Callable[[EnvConfig | None, Mapping[str, Any], str], EnvConfig | None] = (
-        lambda env_cfg, recipe, where: env_cfg  # noqa: ARG005  (nothing to match by default)
+        lambda env_cfg, _provenance, _where: env_cfg
     )
     """(env config or None, a dataset's provenance (``DatasetMetadata.provenance``), the dataset named for
     errors) -> the env config to play that dataset's episodes in: the handover's takes the dataset's
