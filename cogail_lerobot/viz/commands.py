@@ -17,8 +17,9 @@ from __future__ import annotations
 import argparse
 import pkgutil
 import sys
+from collections.abc import Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -242,9 +243,9 @@ def _rollout(args: argparse.Namespace, policy, root: Path | None) -> str:
     # A role switch's parts share the co-policy's sizes; its own config names the checkpoint's type.
     config, sizes = policy.config, co_policy(policy).config
     # fps None: the env's own control rate, unless a replayed dataset says otherwise.
-    demos, fps = None, None
+    demos, fps, provenance = None, None, None
     if args.partner == "replay":
-        demos, fps = _replay_demos(args, root)
+        demos, fps, provenance = _replay_demos(args, root)
     disc_path = args.discriminator or find_discriminator(args.policy_path)
     disc = None
     if disc_path is not None:
@@ -264,6 +265,7 @@ def _rollout(args: argparse.Namespace, policy, root: Path | None) -> str:
         env=args.env,
         role=args.role or 0,
         strategies=args.strategies,
+        provenance=provenance,
     )
     # The default env's recordings keep their untagged names.
     env_tag = "" if env is FETCH_QUEST else f"{env.name}_"
@@ -297,9 +299,12 @@ def _draw_episodes(episodes, env: TrainingEnv, folder: Path) -> None:
         print(f"drew rollout {i} ({outcome}) -> {path}")
 
 
-def _replay_demos(args: argparse.Namespace, root: Path | None) -> tuple[list[ReplayDemo], float]:
-    """The dataset episodes to replay (``--episode``, else the first ``--episodes`` of ``--split``) and the
-    dataset's frame rate, after checking that they are episodes of ``--env``."""
+def _replay_demos(
+    args: argparse.Namespace, root: Path | None
+) -> tuple[list[ReplayDemo], float, Mapping[str, Any]]:
+    """The dataset episodes to replay (``--episode``, else the first ``--episodes`` of ``--split``), the
+    dataset's frame rate and its provenance, after checking that they are episodes of ``--env``."""
+    from cogail_lerobot.data.metadata import load_metadata
     from cogail_lerobot.viz.dataset import load_episodes, select_episodes
     from cogail_lerobot.viz.rollout import ReplayDemo
 
@@ -335,7 +340,7 @@ def _replay_demos(args: argparse.Namespace, root: Path | None) -> tuple[list[Rep
         )
         for f in frames
     ]
-    return demos, dataset.meta.fps
+    return demos, dataset.meta.fps, load_metadata(root).provenance
 
 
 def _latent(args: argparse.Namespace, policy, root: Path) -> str:

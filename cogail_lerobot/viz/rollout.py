@@ -36,10 +36,10 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import json
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 import rerun as rr
@@ -245,8 +245,9 @@ def run_rollouts(
     max_steps: int | None = None,
     env: str = "fetch_quest",
     role: int = 0,
-    hard_reset: bool = True,
+    hard_reset: bool = False,
     strategies: Sequence[int] | None = None,
+    provenance: Mapping[str, Any] | None = None,
 ) -> list[RolloutEpisode]:
     """Play the rollouts of ``partner``, all batched: ``num_episodes`` of self-play or with the scripted
     human, or one replay per demo in ``demos``.
@@ -254,8 +255,10 @@ def run_rollouts(
     ``seed`` seeds the self-play codes, or is the first scripted partner's noise seed (episode e plays
     ``seed + e``, strategy ``strategies[e % len(strategies)]``, default cycling over all four).
     ``max_steps`` defaults to the env's episode cap; ``role`` (who gives, except in replays, which take
-    each demo's) and ``hard_reset`` (a new hammer size per episode; a replay always rebuilds, for its
-    demos' hammers) are the handover's."""
+    each demo's) and ``hard_reset`` (rebuild the model at every reset; the default swaps each episode's
+    hammer in, which draws the same scenes) are the handover's. ``provenance``: how the replayed demos'
+    dataset was made, whose settings the replay then plays in (``TrainingEnv.for_dataset``: the
+    handover's arms' controller)."""
     spec = env_named(env)
     max_steps = spec.max_steps if max_steps is None else max_steps
     if max_steps < 1:
@@ -280,6 +283,8 @@ def run_rollouts(
         seeds = seed + np.arange(n)
         players = _scripted_partner(env, n, seeds, strategies)
     env_config = _env_config(spec, max_steps, role=role, hard_reset=hard_reset)
+    if provenance is not None:
+        env_config = spec.for_dataset(env_config, provenance, "The replayed dataset")
     was_training = policy.training
     policy.eval()
     try:
