@@ -108,13 +108,15 @@ def test_recipe_plays_every_count_in_every_role_and_replaces_failures(tmp_path, 
     failing_seed = recipes.SEED_BLOCK + 1  # the second held-out seed of a seed-0 recipe
     calls = []
 
-    def fake_demonstrate(strategies, roles, seeds, max_steps, workers, progress):
+    def fake_demonstrate(strategies, roles, seeds, max_steps, workers, progress, controller):
         calls.append(len(seeds))
+        controllers.add(controller)
         return [
             _fake_episode(s, r, seed, seed != failing_seed)
             for s, r, seed in zip(strategies, roles, seeds, strict=True)
         ]
 
+    controllers = set()
     monkeypatch.setattr(handover, "demonstrate", fake_demonstrate)
     root = tmp_path / "tiny"
     dataset = build_dataset(load_recipe("handover_tiny"), root=root, progress=False)
@@ -125,6 +127,7 @@ def test_recipe_plays_every_count_in_every_role_and_replaces_failures(tmp_path, 
     assert calls == [4, 1]
     assert meta.provenance["dropped"] == {"train": [[0] * 4, [0] * 4], "heldout": [[0] * 4, [0, 0, 0, 1]]}
     assert meta.provenance["failures"] == {"dropped": 1}
+    assert controllers == {"osc_held"} and meta.provenance["recipe"]["controller"] == "osc_held"
     assert failing_seed not in {r.source_id for r in records}
     assert dataset.meta.features[OBS_STATE]["names"] == STATE_NAMES
     assert dataset.meta.robot_type == "cogail_handover_panda" and dataset.meta.fps == 20
