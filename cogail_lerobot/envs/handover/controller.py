@@ -9,8 +9,9 @@ limits, world-frame deltas, the "achieved"-pose goal and the gripper stay robosu
 robosuite way: the composite controller ``HELD_OSC`` (registered with robosuite) builds it for the arm
 and robosuite's own part controllers for everything else.
 
-A dataset records which controller made it (its recipe's ``controller``); training and replay take
-the dataset's (``envs.simulators``). See docs/handover_training.md.
+A dataset records which controller made it (``envs.handover.dataset_controller``); training, replay
+and the evaluations on a dataset take the dataset's (``TrainingEnv.for_dataset``). See
+docs/handover_training.md.
 """
 
 from __future__ import annotations
