@@ -172,8 +172,8 @@ def _welded(model: mujoco.MjModel, body: int) -> bool:
 class HeldOSCComposite(CompositeController):
     """robosuite's BASIC composite controller with ``HeldOperationalSpaceController`` for OSC_POSE arms.
 
-    What else is constant over a control step is computed once too: the gripper's command (a function of
-    its goal alone) and the site ids of the arms' bases."""
+    What else is constant is computed once too: the gripper's command over a control step (a function of
+    its goal alone), the site ids of the arms' bases and, for bases welded to the world, their poses."""
 
     name = "HELD_OSC"
 
@@ -186,11 +186,16 @@ class HeldOSCComposite(CompositeController):
         self._gripper_commands = {}
 
     def update_state(self) -> None:
+        # Bases welded to the world keep the origin their first update gives (robosuite asks twice a
+        # substep); the pose is read from the simulation, so only once it has run.
+        if self._origins_held:
+            return
         data = self.sim.data._data
         for arm, site in self._base_sites.items():
             self.part_controllers[arm].update_origin(
                 data.site_xpos[site].copy(), data.site_xmat[site].reshape(3, 3).copy()
             )
+        self._origins_held = self._bases_welded
 
     def run_controller(self, enabled_parts: dict[str, bool]) -> dict[str, np.ndarray]:
         self.update_state()
@@ -230,3 +235,7 @@ class HeldOSCComposite(CompositeController):
             )
             for arm in self.arms
         }
+        self._bases_welded = all(
+            _welded(model, model.site_bodyid[site]) for site in self._base_sites.values()
+        )
+        self._origins_held = False
