@@ -188,6 +188,7 @@ def test_play_with_the_scripted_robot_saves_a_handover_dataset_and_a_rerun_recor
     np.testing.assert_array_equal(saved, session.kept[0].actions)
     assert saved[0, 0] == 1.0 and saved[1, 0] == 1.0  # the down arrow: toward the camera, world +x
     assert load_metadata(save).provenance["sessions"][0]["input"] == "robosuite keyboard"
+    assert load_metadata(save).provenance["sessions"][0]["controller"] == "osc_held"  # the arms' controller
     assert rrd.is_file() and rrd.read_bytes()[:4] == b"RRF2"
 
 
