@@ -22,7 +22,7 @@ from lerobot.configs.train import TrainPipelineConfig
 from cogail_lerobot.envs.simulators import training_env
 from cogail_lerobot.gail.discriminator import DISC_LOSSES
 
-GAIL_POLICY_TYPES = ("cogail", "cogail_alpha1", "ma_gail", "cogail_bc")
+GAIL_POLICY_TYPES = ("cogail", "cogail_alpha1", "ma_gail", "cogail_bc", "ma_infogail", "cogail_diayn")
 """Policy types this trainer knows; ``cogail_bc`` stops after the behaviour-cloning phase."""
 
 Z_PRIORS = ("stratified", "expert")
@@ -184,10 +184,10 @@ class GailTrainConfig(TrainPipelineConfig):
         if self.z_prior not in Z_PRIORS:
             raise ValueError(f"`z_prior` must be one of {Z_PRIORS}, got {self.z_prior!r}.")
         for option, name in ((self.z_prior == "expert", "z_prior='expert'"), (self.disc_code, "disc_code")):
-            if option and not getattr(self.policy, "latent_dim", 0):
+            if option and not getattr(self.policy, "has_psi", False):
                 raise ValueError(
-                    f"{name} reads ψ's codes, but the {self.policy.type} policy has no strategy code "
-                    "(latent_dim 0); leave it at its default."
+                    f"{name} reads ψ's codes, but the {self.policy.type} policy has no ψ (no strategy code, "
+                    "or a baseline's own code posterior); leave it at its default."
                 )
         if self.compile_losses and cpp_compiler() is None:
             raise ValueError(

@@ -4,9 +4,11 @@
     for each update:
         rollout        N self-play episodes in the batched simulator, z fixed per episode
         discriminator  BCE or least squares + gradient penalty, expert vs. rollout (history, joint action)
-        reward         discriminator score (logit or LS output) / running std of the discounted return
+        reward         discriminator score (logit or LS output) [+ a baseline's code bonus]
+                       / running std of the discounted return
         advantages     GAE; a success or failure ends the return, a truncation bootstraps from its state
         ppo            clipped surrogate + clipped value loss + L_z (rollouts) + L_a, classifier (expert)
+                       (the latent baselines: + their code posterior's loss on the rollouts)
         evaluate       replay the held-out demos now and then, keep the best checkpoint
         checkpoint     LeRobot checkpoint dir + everything needed to resume
 
@@ -250,12 +252,22 @@ def expert_codes(policy: CogailPolicy, expert: ExpertData) -> Tensor:
 
 @torch.no_grad()
 def discriminator_reward(
-    disc: Discriminator, rollout: Rollout, scaler: ReturnScaler, with_codes: bool = False
+    disc: Discriminator,
+    rollout: Rollout,
+    scaler: ReturnScaler,
+    with_codes: bool = False,
+    policy: CogailPolicy | None = None,
 ) -> Tensor:
     """(T, N) rewards: the discriminator's raw score of every rollout sample (the logit log D/(1-D) of
-    the BCE discriminator, the bounded output of the least-squares one), scaled by the return's spread."""
+    the BCE discriminator, the bounded output of the least-squares one), plus the ``policy``'s code
+    bonus where it has one (the latent baselines' log-likelihood of the episode's code), scaled by the
+    return's spread."""
     steps, n = rollout.values.shape
-    scores = disc(discriminator_obs(rollout, with_codes), rollout.flat("actions")).view(steps, n)
+    actions = rollout.flat("actions")
+    scores = disc(discriminator_obs(rollout, with_codes), actions).view(steps, n)
+    bonus = None if policy is None else policy.code_reward(rollout.flat("obs"), rollout.flat("z"), actions)
+    if bonus is not None:
+        scores = scores + bonus.view(steps, n)
     scaled = scaler(scores.cpu().double().numpy(), rollout.done.cpu().numpy())
     return torch.from_numpy(scaled).to(rollout.values.device)
 
@@ -324,6 +336,7 @@ def ppo_minibatch_loss(
     term, detached (for the logs, and to name the term that went bad)."""
     terms, mean = ppo_losses(policy, mb, cfg)
     terms |= co_gail_losses(policy, mb, mean, expert)
+    terms |= policy.rollout_code_terms(mb["obs"], mb["z"], mb["actions"])
     loss = sum(weight * value for weight, value in terms.values())
     return loss, {name: value.detach() for name, (_, value) in terms.items()}
 
@@ -574,7 +587,7 @@ def _one_update(
     disc_info = update_discriminator(
         steps.discriminator, rollout, expert, epochs, cfg.batch_size, generator, codes
     )
-    rollout.rewards = discriminator_reward(state.disc, rollout, state.scaler, cfg.disc_code)
+    rollout.rewards = discriminator_reward(state.disc, rollout, state.scaler, cfg.disc_code, policy)
     took["discriminator"] = time.perf_counter() - clock
 
     clock = time.perf_counter()
@@ -748,6 +761,7 @@ def _log_line(update: int, cfg: GailTrainConfig, m: dict[str, float]) -> str:
         "la_loss",
         "bc_loss",
         "classifier_loss",
+        "posterior_loss",
     )
     parts += [f"{name} {m[name]:.4f}" for name in losses if name in m]
     if "replay_success" in m:

@@ -45,7 +45,7 @@ def check_co_policy(
         switches = " and role switches over them (cogail_role_switch)" if role_switch else ""
         raise ValueError(
             f"{where} is a {type(policy).__name__}; this command drives Co-GAIL co-policies (types cogail, "
-            f"cogail_alpha1, ma_gail, cogail_bc){switches}."
+            f"cogail_alpha1, ma_gail, cogail_bc, ma_infogail, cogail_diayn){switches}."
         )
     config = policy.config
     if (config.state_dim, config.action_dim) != (env.state_dim, env.action_dim):

@@ -245,3 +245,23 @@ def test_a_code_reading_discriminator_trains_and_viz_scores_its_rollouts(tiny_ar
         == 0
     )
     assert (tmp_path / "r.rrd").stat().st_size > 0
+
+
+@pytest.mark.parametrize("policy", ["ma_infogail", "cogail_diayn"])
+def test_latent_baselines_train_their_posterior_and_pay_its_bonus(tiny_args, tmp_path, policy):
+    assert commands.main(tiny_args(policy=policy, out=policy)) == 0
+    rows = read_metrics(tmp_path / policy / "metrics.jsonl")
+    assert all("posterior_loss" in row and "lz_loss" not in row and "la_loss" not in row for row in rows)
+    assert rows[-1]["posterior_loss"] < rows[0]["posterior_loss"]
+    model = tmp_path / policy / "checkpoints" / "last" / "pretrained_model"
+    loaded = get_policy_class(policy).from_pretrained(model)
+    assert loaded.model.posterior is not None and loaded.model.psi is None
+    # The same run without the bonus gets other rewards from the same discriminator scores' start.
+    assert commands.main(tiny_args("policy.lambda_info=0", policy=policy, out="nobonus")) == 0
+    plain = read_metrics(tmp_path / "nobonus" / "metrics.jsonl")
+    assert plain[0]["reward"] != rows[0]["reward"]
+
+
+def test_latent_baselines_refuse_options_that_read_psi(tiny_args, capsys):
+    assert commands.main(tiny_args("disc_code=true", policy="ma_infogail")) == commands.EXIT_BAD_INPUT
+    assert "has no ψ" in capsys.readouterr().err

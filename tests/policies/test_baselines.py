@@ -1,4 +1,5 @@
-"""Baselines built on Co-GAIL's modules (MA-GAIL, behaviour cloning) and LeRobot's discovery of all types."""
+"""Baselines built on Co-GAIL's modules (MA-GAIL, behaviour cloning) and LeRobot's discovery of all types
+(the latent baselines' behaviour: ``test_latent_baselines.py``)."""
 
 from __future__ import annotations
 
@@ -13,7 +14,14 @@ from lerobot.configs import FeatureType, PolicyFeature, PreTrainedConfig
 from lerobot.policies.factory import get_policy_class, make_pre_post_processors
 from lerobot.utils.constants import ACTION, OBS_STATE
 
-from cogail_lerobot.policies import CogailAlpha1Config, CogailBcConfig, CogailConfig, MaGailConfig
+from cogail_lerobot.policies import (
+    CogailAlpha1Config,
+    CogailBcConfig,
+    CogailConfig,
+    CogailDiaynConfig,
+    MaGailConfig,
+    MaInfoGailConfig,
+)
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
 
 PRESETS = Path(__file__).resolve().parents[2] / "policies"
@@ -22,6 +30,8 @@ TYPES = {
     "cogail_alpha1": CogailAlpha1Config,
     "ma_gail": MaGailConfig,
     "cogail_bc": CogailBcConfig,
+    "ma_infogail": MaInfoGailConfig,
+    "cogail_diayn": CogailDiaynConfig,
 }
 
 

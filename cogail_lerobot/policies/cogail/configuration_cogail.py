@@ -134,6 +134,11 @@ class CogailConfig(PreTrainedConfig):
         return True
 
     @property
+    def has_psi(self) -> bool:
+        """Whether the policy has ψ, which reads the human's action (baselines with a code may not)."""
+        return self.latent_dim > 0
+
+    @property
     def state_dim(self) -> int:
         """S, the size of one state frame."""
         return self.robot_state_feature.shape[0]

@@ -166,14 +166,38 @@ class CogailPolicy(NamedWeightFileErrors, PreTrainedPolicy):
             return obs.new_zeros(obs.shape[0], 0)
         return self.model.psi(obs, human.to(obs.dtype))
 
+    @property
+    def recognises_codes(self) -> bool:
+        """Whether the policy can tell the code of a frame (``frame_codes``): ψ, or a baseline's own net."""
+        return self.model.psi is not None
+
+    def frame_codes(self, obs: Tensor, actions: Tensor) -> Tensor:
+        """(B, d) codes the policy recognises in (B, K*S) histories whose (B, A) joint actions are known
+        (demonstrations, recorded episodes): ψ's, which reads the human half."""
+        return self.infer_codes(obs, actions[:, : self.config.human_action_dim])
+
+    def code_reward(self, obs: Tensor, z: Tensor, actions: Tensor) -> Tensor | None:
+        """(B,) reward added to the discriminator's score of rollout samples; None: Co-GAIL's reward is
+        the discriminator's alone (its code enters through L_z)."""
+        return None
+
+    def rollout_code_terms(self, obs: Tensor, z: Tensor, actions: Tensor) -> dict[str, tuple[float, Tensor]]:
+        """(weight, value) of further loss terms on a rollout minibatch (a baseline's code posterior);
+        none for Co-GAIL."""
+        return {}
+
     def _inferred_z(self, batch: dict[str, Tensor], obs: Tensor) -> Tensor:
         if self.model.psi is None:
             return obs.new_zeros(obs.shape[0], 0)
+        return self.infer_codes(obs, self._partner_action(batch, obs))
+
+    def _partner_action(self, batch: dict[str, Tensor], obs: Tensor) -> Tensor:
+        """The partner's (B, A_H) action of the current step, checked."""
         a_h = self.config.human_action_dim
         if OBS_HUMAN_ACTION not in batch:
             raise ValueError(
                 f"z_mode='infer' needs batch['{OBS_HUMAN_ACTION}'] of shape (B, {a_h}): the human partner's "
-                f"action of the current step, from which ψ infers z. Provide it (e.g. from a replayed demo) "
+                f"action of the current step, from which z is inferred. Provide it (e.g. from a replayed demo) "
                 f"or use z_mode='prior' for self-play."
             )
         human = _checked(batch, OBS_HUMAN_ACTION)
@@ -182,7 +206,7 @@ class CogailPolicy(NamedWeightFileErrors, PreTrainedPolicy):
                 f"batch['{OBS_HUMAN_ACTION}'] has shape {tuple(human.shape)}; expected ({obs.shape[0]}, "
                 f"{a_h}), the human half of the policy's {self.config.action_dim}-D joint action."
             )
-        return self.infer_codes(obs, human)
+        return human
 
     def predict_action_chunk(self, batch: dict[str, Tensor]) -> Tensor:
         raise NotImplementedError(f"{self.name} predicts one action per step; use select_action.")
@@ -309,7 +333,7 @@ class CogailModel(nn.Module):
         )
         self.log_std = nn.Parameter(torch.full((config.action_dim,), float(config.log_std_init)))
         self.psi: ConcatMLP | None = None
-        if config.latent_dim:
+        if config.has_psi:
             self.psi = ConcatMLP(
                 obs_dim + config.human_action_dim,
                 (config.psi_hidden, config.psi_hidden),
