@@ -13,6 +13,7 @@ from lerobot.utils.constants import OBS_STATE
 from cogail_lerobot.policies import CogailDiaynConfig, MaInfoGailConfig
 from cogail_lerobot.policies.cogail.configuration_cogail import OBS_HUMAN_ACTION
 from cogail_lerobot.policies.ma_infogail.modeling_ma_infogail import MaInfoGailPolicy
+
 from .test_baselines import build, window_batch
 
 LATENT = {"ma_infogail": MaInfoGailConfig, "cogail_diayn": CogailDiaynConfig}

@@ -197,8 +197,8 @@ class CogailPolicy(NamedWeightFileErrors, PreTrainedPolicy):
         if OBS_HUMAN_ACTION not in batch:
             raise ValueError(
                 f"z_mode='infer' needs batch['{OBS_HUMAN_ACTION}'] of shape (B, {a_h}): the human partner's "
-                f"action of the current step, from which z is inferred. Provide it (e.g. from a replayed demo) "
-                f"or use z_mode='prior' for self-play."
+                f"action of the current step, from which z is inferred. Provide it (e.g. from a replayed "
+                f"demo) or use z_mode='prior' for self-play."
             )
         human = _checked(batch, OBS_HUMAN_ACTION)
         if tuple(human.shape) != (obs.shape[0], a_h):

@@ -18,5 +18,5 @@ def make_cogail_diayn_pre_post_processors(
     PolicyProcessorPipeline[dict[str, Any], dict[str, Any]],
     PolicyProcessorPipeline[PolicyAction, PolicyAction],
 ]:
-    """Creates the DIAYN baseline's pipelines, which are Co-GAIL's (see ``make_cogail_pre_post_processors``)."""
+    """Creates the DIAYN baseline's pipelines, which are Co-GAIL's (``make_cogail_pre_post_processors``)."""
     return make_cogail_pre_post_processors(config, dataset_stats)
