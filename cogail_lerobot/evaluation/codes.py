@@ -1,7 +1,9 @@
 """ψ's strategy codes of demonstration frames, the input of the separability metrics and of Fig. 2 / Fig. 6.
 
 At each frame ψ reads what it reads during training and replay: the K-frame history ending at that frame
-(zero-padded before the episode start) and the human's recorded action of that frame. The rerun view
+(zero-padded before the episode start) and the human's recorded action of that frame. The latent
+baselines' recognition nets read what theirs read in training: MA-InfoGAIL's posterior the history and
+the recorded joint action, DIAYN's skill discriminator the history alone. The rerun view
 (``cogail viz latent``) and the evaluation protocols share these functions, so a plot and a number
 always come from the same codes.
 """
@@ -48,7 +50,8 @@ class DemoFrames:
 
 @torch.no_grad()
 def psi_codes(policy: CogailPolicy, episodes: Sequence[Frames]) -> list[np.ndarray]:
-    """(T_e, d) ψ codes of every frame of each episode, all frames in one batch."""
+    """(T_e, d) ψ codes of every frame of each episode, all frames in one batch (a latent baseline's own
+    recognition instead where it has no ψ: ``CogailPolicy.frame_codes``)."""
     config = policy.config
     was_training = policy.training
     policy.eval()
@@ -59,8 +62,8 @@ def psi_codes(policy: CogailPolicy, episodes: Sequence[Frames]) -> list[np.ndarr
         OBS_STATE_IS_PAD: torch.from_numpy(np.concatenate(pads)).to(device),
     }
     obs = policy.history_from_batch(batch)
-    human = np.concatenate([e.actions[:, : config.human_action_dim] for e in episodes])
-    codes = policy.infer_codes(obs, torch.from_numpy(human).to(device)).cpu().numpy()
+    joint = torch.from_numpy(np.concatenate([e.actions for e in episodes])).to(device)
+    codes = policy.frame_codes(obs, joint).cpu().numpy()
     policy.train(was_training)
     return np.split(codes, np.cumsum([len(e) for e in episodes])[:-1])
 

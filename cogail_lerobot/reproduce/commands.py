@@ -142,7 +142,15 @@ def reproduce(args: argparse.Namespace) -> Path:
         run_trials(runs, runs_dir / TUNE_DIR, args.address, cpus, args.jobs)
     else:
         run_all(runs, (os.cpu_count() or 1) if args.jobs is None else args.jobs)
-    figure = KINDS[experiment.kind](experiment, runs, dataset_root)
+    import torch
+
+    # The networks are tiny: extra intra-op threads only add synchronisation (as in `cogail eval`).
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        figure = KINDS[experiment.kind](experiment, runs, dataset_root)
+    finally:
+        torch.set_num_threads(threads)
 
     results = {
         "experiment": experiment.name,

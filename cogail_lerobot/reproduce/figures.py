@@ -6,6 +6,9 @@
 - ``strategy_space`` (Fig. 2 / Fig. 6): ψ's codes of every held-out demonstration frame, coloured by
   strategy label, one panel per variant (its first seed's last checkpoint), with the separability
   numbers (mean over seeds) in the panel titles.
+- ``strategy_comparison`` (Fig. 2): ``strategy_space`` of several methods, plus what each one's codes do
+  when played: the share of a grid of self-play codes playing each strategy, success with the scripted
+  human per strategy, and whether separability and success go together over the runs.
 - ``detector_curves`` (Fig. 9): the role detector's accuracy per training epoch and its held-out accuracy
   against the number of steps read, mean and 95% t-interval over detector seeds (``role_detector.json``
   of each run).
@@ -31,6 +34,8 @@ from cogail_lerobot.reproduce.recipes import Experiment
 from cogail_lerobot.reproduce.runs import Run
 
 FIGURE_FILE = "figure.png"
+MAX_EPISODE_STEPS = 300
+"""Step cap of the episodes the figures play (both games')."""
 SEPARABILITY_BOUNDS = {"silhouette": (-1.0, 1.0), "knn_accuracy": (0.0, 1.0), "nmi": (0.0, 1.0)}
 
 
@@ -138,8 +143,11 @@ def strategy_space(experiment: Experiment, runs: Sequence[Run], dataset_root: Pa
         scores = []
         for run in sorted((r for r in runs if r.variant == variant), key=lambda r: r.seed):
             (loaded,) = harness.load_policies([run.checkpoint], "cpu")
-            if loaded.policy.model.psi is None or loaded.policy.config.latent_dim != 2:
-                raise ValueError(f"{run.checkpoint} has no 2-D strategy code to draw; use cogail or alpha-1.")
+            if not loaded.policy.recognises_codes or loaded.policy.config.latent_dim != 2:
+                raise ValueError(
+                    f"{run.checkpoint} has no 2-D strategy code to draw; use a policy with one (cogail, "
+                    "cogail_alpha1, ma_infogail, cogail_diayn)."
+                )
             codes, labels = demo_codes(loaded.policy, demos)
             scatter.setdefault(variant.label, (codes, labels))
             scores.append(separability(codes, labels, groups))
@@ -180,6 +188,103 @@ def strategy_space(experiment: Experiment, runs: Sequence[Run], dataset_root: Pa
         cells = [f"{_number(n[k])} {_interval(n[k]['ci95'])}".strip() for k in SEPARABILITY_BOUNDS]
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     return Figure({FIGURE_FILE: draw}, numbers, lines)
+
+
+def strategy_comparison(experiment: Experiment, runs: Sequence[Run], dataset_root: Path) -> Figure:
+    """Fig. 2: ``strategy_space``'s panels and separability, and for every run what its codes do: the
+    share of a self-play grid of codes playing each strategy (diversity) and its success with the
+    scripted human per strategy, each the mean over seeds; the rank correlation of separability and
+    success over all runs says whether the more separable spaces belong to the more successful robots."""
+    import importlib
+
+    from scipy.stats import spearmanr
+
+    from cogail_lerobot.data.metadata import load_metadata
+    from cogail_lerobot.data.writer import open_dataset
+    from cogail_lerobot.evaluation.diversity import strategy_diversity
+    from cogail_lerobot.evaluation.interactive import play
+    from cogail_lerobot.evaluation.metrics import success_summary, summaries_by
+    from cogail_lerobot.evaluation.partners import make_partner, unused_partner_seeds
+
+    space = strategy_space(experiment, runs, dataset_root)
+    env = harness.dataset_env_of(open_dataset(dataset_root))
+    if not env.end_tells_strategy:
+        raise ValueError(
+            f"{experiment.name}: the diversity measure needs an env whose end tells the strategy."
+        )
+    experts = importlib.import_module(env.experts)
+    episodes = runs[0].budget.partner_episodes
+    strategies = np.repeat(np.arange(experts.NUM_STRATEGIES), episodes)
+    seeds = unused_partner_seeds(load_metadata(dataset_root), len(strategies))
+    numbers, pairs = space.numbers, []
+    for variant in experiment.variants:
+        per_seed = []
+        for run in sorted((r for r in runs if r.variant == variant), key=lambda r: r.seed):
+            (loaded,) = harness.load_policies([run.checkpoint], "cpu", env)
+            diversity = strategy_diversity(loaded.policy, env, MAX_EPISODE_STEPS)
+            partner = make_partner("scripted", strategies, seeds, env=env)
+            result = play(loaded.policy, partner, len(strategies), strategies=strategies, env=env)
+            scripted = success_summary(result.success, result.lengths, result.failures)
+            by_strategy = summaries_by(strategies, result.success, result.lengths, result.failures)
+            per_seed.append(
+                {"seed": run.seed, "diversity": diversity, "scripted": scripted, "strategy": by_strategy}
+            )
+        n = numbers[variant.label]
+        n["play"] = per_seed
+        n["diversity_min_share"] = seed_summary([p["diversity"]["min_share"] for p in per_seed])
+        n["diversity_share"] = {
+            key: float(np.mean([p["diversity"]["share"][key] for p in per_seed]))
+            for key in per_seed[0]["diversity"]["share"]
+        }
+        n["scripted"] = seed_summary([p["scripted"]["success_rate"] for p in per_seed])
+        n["scripted_strategy"] = {
+            s: seed_summary([p["strategy"][s]["success_rate"] for p in per_seed])
+            for s in per_seed[0]["strategy"]
+        }
+        pairs += [
+            (score["silhouette"], p["scripted"]["success_rate"])
+            for score, p in zip(n["per_seed"], per_seed, strict=True)
+        ]
+    silhouettes, rates = np.array(pairs).T
+    rho = spearmanr(silhouettes, rates) if len(pairs) > 2 and np.ptp(rates) and np.ptp(silhouettes) else None
+    numbers["separability_vs_success"] = {
+        "runs": len(pairs),
+        "spearman_rho": None if rho is None else float(rho.statistic),
+        "p_value": None if rho is None else float(rho.pvalue),
+    }
+
+    labels = sorted(numbers[experiment.variants[0].label]["scripted_strategy"])
+    lines = [
+        "| method | silhouette | k-NN accuracy | NMI | self-play codes per strategy "
+        f"({'/'.join(labels)}) | least-played share | scripted human | "
+        + " | ".join(f"strategy {s}" for s in labels)
+        + " |",
+        "| --- " * (7 + len(labels)) + "|",
+    ]
+    for variant in experiment.variants:
+        n = numbers[variant.label]
+        shares = "/".join(f"{100 * n['diversity_share'][s]:.0f}" for s in labels)
+        cells = [f"{_number(n[k])} {_interval(n[k]['ci95'])}".strip() for k in SEPARABILITY_BOUNDS]
+        cells += [f"{shares} %", harness.percent(n["diversity_min_share"]["mean"])]
+        cells += [f"{harness.percent(n['scripted']['mean'])} {harness.interval(n['scripted']['ci95'])}"]
+        cells += [harness.percent(n["scripted_strategy"][s]["mean"]) for s in labels]
+        lines.append(f"| {variant.label} | " + " | ".join(cells) + " |")
+    link, grid = numbers["separability_vs_success"], per_seed[0]["diversity"]
+    lines += [
+        "",
+        f"Scripted human: {episodes} episodes per strategy and run, noise seeds the dataset never used; "
+        f"self-play codes: a grid of {grid['codes']} over [-{grid['span']}, {grid['span']}]². Means over "
+        "seeds, 95% t-interval in brackets.",
+        "",
+        (
+            f"Separability against success over all {link['runs']} runs: Spearman rho "
+            f"{link['spearman_rho']:.2f} (p = {link['p_value']:.2g}) between a run's silhouette and its "
+            "success with the scripted human."
+            if link["spearman_rho"] is not None
+            else f"Separability against success: undefined over {link['runs']} runs (a constant column)."
+        ),
+    ]
+    return Figure(space.files, numbers, lines)
 
 
 def detector_curves(experiment: Experiment, runs: Sequence[Run], dataset_root: Path) -> Figure:
@@ -293,6 +398,7 @@ def role_switch(experiment: Experiment, runs: Sequence[Run], dataset_root: Path)
 KINDS: dict[str, Callable[[Experiment, Sequence[Run], Path], Figure]] = {
     "curves": curves,
     "strategy_space": strategy_space,
+    "strategy_comparison": strategy_comparison,
     "detector_curves": detector_curves,
     "role_switch": role_switch,
 }

@@ -22,7 +22,7 @@ EXPERIMENTS_DIR = resource("eval")
 """The shipped experiment recipes (``eval/``); ``load_experiment`` resolves bare names against it."""
 BUDGET_NAMES = ("tiny", "small", "medium", "paper")
 """tiny: seconds (tests); small: minutes; medium: about half an hour on a 2-core machine; paper."""
-FIGURE_KINDS = ("curves", "strategy_space", "detector_curves", "role_switch")
+FIGURE_KINDS = ("curves", "strategy_space", "strategy_comparison", "detector_curves", "role_switch")
 """Figures an experiment can ask for (``Experiment.kind``), one builder each in ``figures.KINDS``."""
 REFERENCES = ("", "scripted_replay")
 """Reference lines a curves experiment can draw (``Experiment.reference``)."""
@@ -58,7 +58,8 @@ class Budget:
     train: dict[str, object] = field(default_factory=dict)
     """Settings every run of this budget gets (e.g. the paper's 500 updates, evaluated every 30)."""
     partner_episodes: int = 20
-    """Role switch with the scripted partner: episodes per strategy label each checkpoint plays."""
+    """Role switch and strategy comparison with the scripted partner: episodes per strategy label each
+    checkpoint plays."""
 
     @property
     def slug(self) -> str:
