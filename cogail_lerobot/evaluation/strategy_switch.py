@@ -198,7 +198,7 @@ def run(args: argparse.Namespace) -> str:
     for loaded in policies:
         policy = loaded.policy
         centroids = None
-        if policy is not None and policy.model.psi is not None:
+        if policy is not None and policy.recognises_codes:
             codes, labels = demo_codes(policy, demos)
             centroids = {int(s): codes[labels == s].mean(axis=0) for s in np.unique(labels)}
         runs = []

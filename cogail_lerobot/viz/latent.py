@@ -38,10 +38,10 @@ def check_latent(policy: nn.Module, where: str) -> CogailPolicy:
     """The policy, after making sure it has a 2-D strategy code to plot."""
     if not isinstance(policy, CogailPolicy):
         raise ValueError(f"{where} is a {type(policy).__name__}, which has no strategy code ψ.")
-    if policy.model.psi is None:
+    if not policy.recognises_codes:
         raise ValueError(
             f"{where} ({policy.name}) has no strategy code (latent_dim = 0), so there is no strategy space "
-            "to show; pass a cogail or cogail_alpha1 checkpoint."
+            "to show; pass a cogail, cogail_alpha1, ma_infogail or cogail_diayn checkpoint."
         )
     if policy.config.latent_dim != 2:
         raise ValueError(

@@ -407,12 +407,12 @@ class _FramesRecorder:
         self.acting = np.zeros((horizon, n), np.int64)
 
     def record(self, step: Step) -> None:
-        t, a_h = step.t, self.policy.config.human_action_dim
+        t = step.t
         obs = torch.from_numpy(step.history).to(self.device)
         joint = torch.from_numpy(step.joint).to(self.device)
         z = step.robot.last["z"]
-        if step.human is None:  # ψ's reading of the human half the policy chose for itself
-            estimate = self.policy.infer_codes(obs, joint[:, :a_h]).cpu().numpy()
+        if step.human is None:  # ψ's (or a baseline's posterior's) reading of the move the policy chose
+            estimate = self.policy.frame_codes(obs, joint).cpu().numpy()
         else:
             estimate = z
             if self.has_strategies:
