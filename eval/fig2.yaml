@@ -21,12 +21,12 @@ variants:
 budgets:
   tiny: {budget: tiny, dataset: fetch_quest_tiny, seeds: 2, partner_episodes: 2}
   small: {budget: small, dataset: fetch_quest, seeds: 3, partner_episodes: 20}
-  medium:
+  medium:  # 150 updates of 6000 steps: where Co-GAIL's self-play has risen (FINDINGS), ~8 min a run
     budget: paper
     dataset: fetch_quest
     seeds: 3
     partner_episodes: 20
-    train: {total_env_steps: 600000, env_eval_freq: 25}
+    train: {total_env_steps: 900000, env_eval_freq: 50}
   paper:
     budget: paper
     dataset: fetch_quest
