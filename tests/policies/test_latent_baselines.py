@@ -60,6 +60,10 @@ def test_infogail_reads_the_joint_action_and_diayn_the_states_only():
     moved = actions + 1.0
     assert not torch.allclose(info.frame_codes(obs, actions), info.frame_codes(obs, moved))
     torch.testing.assert_close(diayn.frame_codes(obs, actions), diayn.frame_codes(obs, moved))
+    # Asked the ψ question (history and the human's action alone), each answers what it can.
+    with pytest.raises(ValueError, match="frame_codes"):
+        info.infer_codes(obs, actions[:, :2])
+    torch.testing.assert_close(diayn.infer_codes(obs, actions[:, :2]), diayn.frame_codes(obs, None))
 
 
 def test_a_zero_bonus_weight_leaves_the_reward_to_the_discriminator():

@@ -27,6 +27,10 @@ class CogailDiaynPolicy(MaInfoGailPolicy):
         """What q reads of a sample: the (B, K*S) history only."""
         return (obs,)
 
+    def infer_codes(self, obs: Tensor, human: Tensor) -> Tensor:
+        """q's codes of the histories; the human's action is not read."""
+        return self.frame_codes(obs, None)
+
     def _inferred_z(self, batch: dict[str, Tensor], obs: Tensor) -> Tensor:
         return self.frame_codes(obs, None)
 

@@ -56,6 +56,12 @@ class MaInfoGailPolicy(CogailPolicy):
         """Q's mean code of each frame."""
         return self.model.posterior(*self.posterior_inputs(obs, actions))
 
+    def infer_codes(self, obs: Tensor, human: Tensor) -> Tensor:
+        raise ValueError(
+            f"{self.name} has no ψ: its posterior reads the joint action, not the human's alone; call "
+            "frame_codes(obs, joint_actions) instead."
+        )
+
     def code_reward(self, obs: Tensor, z: Tensor, actions: Tensor) -> Tensor | None:
         """λ·(log Q(z | sample) − log p(z)), with p the uniform prior on [-1, 1]^d (log p = −d·log 2)."""
         if not self.config.lambda_info:
