@@ -8,7 +8,9 @@ sources exist:
   failed one is dropped and replaced by the split's next seed, and the drops are recorded.
 - ``handover_scripted``: the robosuite handover demonstrators (``cogail_lerobot.experts.handover``),
   likewise, with every per-strategy count played once in each of the recipe's ``roles``; the
-  demonstrations run in a process pool, one worker per core.
+  demonstrations run in a process pool, one worker per core. ``perturbation`` names the splits whose
+  demonstrations are pushed now and then while recording the demonstrator's clean actions (DART-style
+  data that teaches recovery; ``experts.handover.Perturbation``); the other splits are played clean.
 - ``original``: Co-GAIL's own demo files (``cogail_lerobot.data.original``), with ``splits`` giving
   inclusive demo-id ranges and ``strategy_groups`` the label of each id range.
 """
@@ -65,6 +67,9 @@ class Recipe:
     strategy label and role."""
     roles: list[int] = field(default_factory=list)
     """Handover: the roles every count of ``episodes`` is played in (0 = the human gives, 1 = the robot)."""
+    perturbation: dict[str, dict] = field(default_factory=dict)
+    """Handover: split name -> ``{rate, scale, steps}`` of the pushes its demonstrations execute but do not
+    record (``experts.handover.Perturbation``); splits not named are played unperturbed."""
     src: str | None = None
     """Original: folder holding the ``<id>.txt`` demo files (relative paths: to the working directory)."""
     splits: dict[str, list[list[int]]] = field(default_factory=dict)
@@ -83,6 +88,11 @@ class Recipe:
             raise ValueError(
                 f"Recipe {self.name!r}: 'roles' applies to handover_scripted recipes only; a {self.source} "
                 "recipe's role labels come from its strategies or its data."
+            )
+        if self.perturbation and self.source != "handover_scripted":
+            raise ValueError(
+                f"Recipe {self.name!r}: 'perturbation' applies to handover_scripted recipes only, got a "
+                f"{self.source} recipe."
             )
         if self.source in SCRIPTED_SOURCES:
             self._check_scripted()
@@ -121,10 +131,36 @@ class Recipe:
                     f"Recipe {self.name!r}: episodes.{split} must list {NUM_STRATEGIES} non-negative "
                     f"counts, one per strategy label; got {counts}."
                 )
+        unknown = sorted(set(self.perturbation) - set(self.episodes))
+        if unknown:
+            raise ValueError(
+                f"Recipe {self.name!r}: perturbation names splits {unknown} that episodes does not have; "
+                f"use some of {sorted(self.episodes)}."
+            )
+        for split in self.perturbation:
+            self.split_perturbation(split)
         if sum(sum(c) for c in self.episodes.values()) == 0:
             raise ValueError(f"Recipe {self.name!r}: episodes asks for no episodes at all.")
         if self.max_steps < 1:
             raise ValueError(f"Recipe {self.name!r}: max_steps must be at least 1, got {self.max_steps}.")
+
+    def split_perturbation(self, split: str):
+        """Handover: the ``Perturbation`` of ``split``'s demonstrations, or None where it is played clean."""
+        from cogail_lerobot.experts.handover import Perturbation
+
+        fields = self.perturbation.get(split)
+        if fields is None:
+            return None
+        keys = {f.name for f in dataclasses.fields(Perturbation)}
+        if not isinstance(fields, dict) or set(fields) != keys:
+            raise ValueError(
+                f"Recipe {self.name!r}: perturbation.{split} must give exactly {sorted(keys)}, e.g. "
+                f"{{rate: 0.02, scale: 0.5, steps: 6}}; got {fields!r}."
+            )
+        try:
+            return Perturbation(**fields)
+        except ValueError as error:
+            raise ValueError(f"Recipe {self.name!r}: perturbation.{split}: {error}") from None
 
     def _check_original(self) -> None:
         if not self.splits:
@@ -288,8 +324,10 @@ def _scripted_episodes(recipe: Recipe) -> tuple[list[Episode], dict[str, list[in
         for _ in range(count)
     ]
 
-    def play(keys: list[int], seeds: list[int]) -> list[Episode]:
-        return fetch_quest.demonstrate(keys, seeds, max_steps=recipe.max_steps)
+    def play(chosen: list[tuple[str, int]], seeds: list[int]) -> list[Episode]:
+        return fetch_quest.demonstrate(
+            [strategy for _, strategy in chosen], seeds, max_steps=recipe.max_steps
+        )
 
     filled, dropped_slots, _ = _fill_slots(recipe, slots, play, "(split, strategy)")
     dropped = {
@@ -317,11 +355,25 @@ def _handover_episodes(
         for _ in range(count)
     ]
 
-    def play(keys: list[tuple[int, int]], seeds: list[int]) -> list[Episode]:
-        roles, strategies = zip(*keys, strict=True) if keys else ((), ())
-        return handover.demonstrate(
-            strategies, roles, seeds, max_steps=recipe.max_steps, workers=workers, progress=progress
-        )
+    def play(chosen: list[tuple[str, tuple[int, int]]], seeds: list[int]) -> list[Episode]:
+        # One batch per perturbation (clean recipes: one batch), so the pool plays as many at once as it can.
+        perturbations = [recipe.split_perturbation(split) for split, _ in chosen]
+        episodes: list[Episode | None] = [None] * len(chosen)
+        for perturbation in dict.fromkeys(perturbations):
+            indices = [i for i, p in enumerate(perturbations) if p == perturbation]
+            roles, strategies = zip(*(chosen[i][1] for i in indices), strict=True)
+            played = handover.demonstrate(
+                strategies,
+                roles,
+                [seeds[i] for i in indices],
+                max_steps=recipe.max_steps,
+                workers=workers,
+                progress=progress,
+                perturbation=perturbation,
+            )
+            for i, episode in zip(indices, played, strict=True):
+                episodes[i] = episode
+        return episodes
 
     filled, dropped_slots, causes = _fill_slots(recipe, slots, play, "(split, (role, strategy))")
     dropped = {
@@ -335,6 +387,8 @@ def _fill_slots(
     recipe: Recipe, slots: list[tuple], play: Callable[[list, list[int]], list[Episode]], slot_name: str
 ) -> tuple[list[Episode], Counter, Counter]:
     """Play every (split, key) slot, replaying failed ones with the split's next seeds.
+
+    ``play`` gets the (split, key) slots to play and one seed for each.
 
     Returns the successful episode of every slot, the failures per slot and per cause
     (``episode.extra["failure"]`` where the demonstrator says why).
@@ -351,7 +405,7 @@ def _fill_slots(
             split = slots[slot][0]
             seeds.append(next_seed[split])
             next_seed[split] += 1
-        episodes = play([slots[s][1] for s in pending], seeds)
+        episodes = play([slots[s] for s in pending], seeds)
         still = []
         for slot, episode in zip(pending, episodes, strict=True):
             if episode.success:

@@ -19,6 +19,11 @@ drives the other, a policy included.
 Per-episode variation, drawn from the episode's seed: both agents' speeds, the handover point, the
 grasp points on the handle, the hover and lift heights, the receiver's reaction time and tilt, the
 giver's pause before letting go, action noise on free moves and where each hand goes home to.
+
+Demonstrations that teach recovery (DART, Laskey et al. 2017): with a ``Perturbation`` the arms now and
+then execute a short push on top of the scripted action, while the episode records the script's own
+(clean) action for the state the push led to. A clone of such data has seen, and been told how to leave,
+the states its own small errors lead to, which clean demonstrations never visit.
 """
 
 from __future__ import annotations
@@ -122,6 +127,53 @@ class Style:
             giver_home=rng.uniform(-0.05, 0.05, 3),
             receiver_home=rng.uniform(-0.05, 0.05, 3) + (-0.1, 0.0, 0.0),
         )
+
+
+PERTURBATION_STREAM = 2
+"""Spawn key of the perturbation's random stream (``episode_style`` uses 0 and 1)."""
+
+
+@dataclass(frozen=True)
+class Perturbation:
+    """Short random pushes executed on top of the demonstrators' actions (never recorded).
+
+    Each step, each arm not already pushed starts a push with probability ``rate``: for ``steps`` steps
+    its hand's translation command gets a fixed offset of length ``scale`` (action units, 0.05 m per
+    step) in a random direction. Rotation and gripper commands are never pushed, so a push displaces a
+    hand without making it let go.
+    """
+
+    rate: float
+    scale: float
+    steps: int
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.rate <= 1.0 or self.scale < 0.0 or self.steps < 1:
+            raise ValueError(
+                f"A perturbation needs 0 <= rate <= 1, scale >= 0 and steps >= 1; got rate={self.rate}, "
+                f"scale={self.scale}, steps={self.steps}."
+            )
+
+    def pushes(self, seed: int, max_steps: int) -> np.ndarray:
+        """(max_steps, ACTION_DIM) offsets to execute on top of episode ``seed``'s actions.
+
+        Drawn from a stream of the seed of its own, so a perturbed episode's scene, style and free-move
+        noise are those of the clean episode of that seed.
+        """
+        rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(PERTURBATION_STREAM,)))
+        pushes = np.zeros((max_steps, ACTION_DIM))
+        for arm in range(ACTION_DIM // ARM_ACTION_DIM):
+            step = 0
+            while step < max_steps:
+                if rng.random() < self.rate:
+                    direction = rng.standard_normal(3)
+                    direction *= self.scale / max(float(np.linalg.norm(direction)), 1e-9)
+                    start = arm * ARM_ACTION_DIM
+                    pushes[step : step + self.steps, start : start + 3] = direction
+                    step += self.steps
+                else:
+                    step += 1
+        return pushes
 
 
 def _rot_z(angle: float) -> np.ndarray:
@@ -488,9 +540,21 @@ class ScriptedRobot(ScriptedAgent):
     arm = ROBOT_ARM
 
 
-def play(env: HandoverEnv, strategy: int, role: int, seed: int, max_steps: int = MAX_STEPS) -> Episode:
-    """One scripted episode in ``env``; the scene and the variation both come from ``seed``."""
+def play(
+    env: HandoverEnv,
+    strategy: int,
+    role: int,
+    seed: int,
+    max_steps: int = MAX_STEPS,
+    perturbation: Perturbation | None = None,
+) -> Episode:
+    """One scripted episode in ``env``; the scene and the variation both come from ``seed``.
+
+    With a ``perturbation`` the env executes the scripted action plus its pushes, and the episode records
+    the scripted (clean) action; ``extra["perturbed_steps"]`` counts the steps that were pushed.
+    """
     style, noise = episode_style(seed, max_steps)
+    pushes = perturbation.pushes(seed, max_steps) if perturbation is not None else None
     obs, _ = env.reset(seed=seed, options={"role": role})
     pair = ScriptedPair(env.sim, strategy, style, noise)
     states = np.empty((max_steps, len(obs["agent_pos"])), np.float32)
@@ -499,7 +563,8 @@ def play(env: HandoverEnv, strategy: int, role: int, seed: int, max_steps: int =
     for step in range(max_steps):
         states[step] = obs["agent_pos"]
         actions[step] = pair.act(step)
-        obs, _, terminated, _, info = env.step(actions[step])
+        executed = actions[step] if pushes is None else np.clip(actions[step] + pushes[step], -1.0, 1.0)
+        obs, _, terminated, _, info = env.step(executed)
         if terminated:
             success, failure, length = info["is_success"], info["failure"], step + 1
             break
@@ -511,7 +576,8 @@ def play(env: HandoverEnv, strategy: int, role: int, seed: int, max_steps: int =
         role=int(role),
         task=TASK,
         source_id=int(seed),
-        extra={"failure": None if success else failure},
+        extra={"failure": None if success else failure}
+        | ({} if pushes is None else {"perturbed_steps": int(pushes[:length].any(axis=1).sum())}),
     )
 
 
@@ -522,8 +588,11 @@ def demonstrate(
     max_steps: int = MAX_STEPS,
     workers: int | None = 1,
     progress: bool = False,
+    perturbation: Perturbation | None = None,
 ) -> list[Episode]:
     """Play one scripted episode per (strategy, role, seed); the same triple always gives the same episode.
+
+    ``perturbation``: pushes executed on top of every episode's actions (see ``play``).
 
     ``workers`` > 1 spreads the episodes over that many processes (``None``: one per core); failed
     episodes are returned too, with ``success=False`` and ``extra["failure"]`` in ``{"dropped",
@@ -541,7 +610,7 @@ def demonstrate(
             try:
                 episodes = []
                 for strategy, role, seed in jobs:
-                    episodes.append(play(env, strategy, role, seed, max_steps))
+                    episodes.append(play(env, strategy, role, seed, max_steps, perturbation))
                     bar.update()
                 return episodes
             finally:
@@ -549,7 +618,7 @@ def demonstrate(
         with ProcessPoolExecutor(
             max_workers=workers, mp_context=worker_context(__name__), initializer=_start_worker
         ) as pool:
-            futures = [pool.submit(_play_in_worker, *job, max_steps) for job in jobs]
+            futures = [pool.submit(_play_in_worker, *job, max_steps, perturbation) for job in jobs]
             for future in futures:
                 future.add_done_callback(lambda _: bar.update())
             return [future.result() for future in futures]
@@ -586,5 +655,7 @@ def _start_worker() -> None:
     _worker_env = HandoverEnv()
 
 
-def _play_in_worker(strategy: int, role: int, seed: int, max_steps: int) -> Episode:
-    return play(_worker_env, strategy, role, seed, max_steps)
+def _play_in_worker(
+    strategy: int, role: int, seed: int, max_steps: int, perturbation: Perturbation | None
+) -> Episode:
+    return play(_worker_env, strategy, role, seed, max_steps, perturbation)

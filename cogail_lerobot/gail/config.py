@@ -70,6 +70,11 @@ class GailTrainConfig(TrainPipelineConfig):
             the policy's ``bc_code`` names) before the first update. 0 skips it: a run warm-started
             (``--policy.path``) from a GAIL checkpoint keeps that checkpoint's z-conditioned behaviour,
             which random-z cloning washes out (a self-play success of 0.99 fell to 0 after 30 epochs).
+        bc_patience: Epochs without a lower held-out loss after which behaviour cloning stops, keeping the
+            weights of its best epoch (``bc_epochs`` is then the cap); the held-out slice is
+            ``bc_val_fraction`` of the train episodes, kept out of cloning (GAIL still reads them). 0 (the
+            default, the original's) clones on all train episodes for exactly ``bc_epochs``.
+        bc_val_fraction: Share of the train episodes held out to stop cloning early (at least one).
         disc_epochs: Discriminator epochs per update.
         disc_warmup_epochs: Discriminator epochs in each of the first ``disc_warmup_updates`` updates.
         disc_warmup_updates: Updates that use ``disc_warmup_epochs``.
@@ -120,6 +125,8 @@ class GailTrainConfig(TrainPipelineConfig):
 
     # Behaviour-cloning warm start.
     bc_epochs: int = 30
+    bc_patience: int = 0
+    bc_val_fraction: float = 0.1
 
     # Discriminator.
     disc_epochs: int = 5
@@ -224,6 +231,7 @@ class GailTrainConfig(TrainPipelineConfig):
             )
         for name in (
             "bc_epochs",
+            "bc_patience",
             "disc_epochs",
             "disc_warmup_epochs",
             "disc_warmup_updates",
@@ -231,6 +239,8 @@ class GailTrainConfig(TrainPipelineConfig):
         ):
             if getattr(self, name) < 0:
                 raise ValueError(f"`{name}` must be >= 0, got {getattr(self, name)}.")
+        if not 0 < self.bc_val_fraction < 1:
+            raise ValueError(f"`bc_val_fraction` must lie in (0, 1), got {self.bc_val_fraction}.")
         if not 0 < self.gamma <= 1 or not 0 <= self.gae_lambda <= 1:
             raise ValueError(
                 f"Need 0 < gamma <= 1 and 0 <= gae_lambda <= 1, got {self.gamma}, {self.gae_lambda}."

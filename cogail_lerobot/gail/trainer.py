@@ -86,6 +86,17 @@ class TrainResult:
 # Phases.
 
 
+@dataclass
+class CloningResult:
+    """How behaviour cloning went: epochs run, the last epoch's train loss and, with early stopping, the
+    best held-out loss and the epoch whose weights were kept."""
+
+    epochs: int
+    train_loss: float
+    best_val_loss: float | None = None
+    best_epoch: int | None = None
+
+
 def bc_warm_start(
     policy: CogailPolicy,
     optimizer: torch.optim.Optimizer,
@@ -93,31 +104,66 @@ def bc_warm_start(
     epochs: int,
     batch_size: int,
     generator: torch.Generator,
-) -> float:
-    """Behaviour cloning on the expert data; returns the last epoch's mean loss.
+    validation: ExpertData | None = None,
+    patience: int = 0,
+) -> CloningResult:
+    """Behaviour cloning on the expert data.
 
     GAIL types with ``bc_code="prior"`` use the original's warm start (MSE of the mean for random z).
     Otherwise the whole offline objective (``policy.offline_losses``) is cloned: ``cogail_bc``'s, which
     is trained by nothing else, or the cloning with ψ's codes of ``bc_code="psi"``, whose codes only mean
     a strategy when L_a and alpha-1's classifier shape ψ at the same time.
+
+    With ``validation`` samples and ``patience`` > 0, cloning stops once the loss on ``validation`` has
+    not improved for ``patience`` epochs (``epochs`` is then a cap), and the policy is left with the
+    weights of its best epoch: a clone's closed-loop behaviour degrades as it overfits the train demos.
     """
     original = policy.config.uses_gail and policy.config.bc_code == "prior"
-    mean_loss = float("nan")
-    for _ in range(epochs):
+
+    def loss_of(batch: ExpertData, codes: torch.Generator) -> Tensor:
+        if original:
+            return warm_start_loss(policy, batch.obs, batch.actions, codes)
+        return policy.offline_losses(batch.obs, batch.actions, batch.labels, codes)[0]
+
+    early_stopping = validation is not None and patience > 0
+    result = CloningResult(epochs=0, train_loss=float("nan"))
+    best_state: dict[str, Tensor] | None = None
+    for epoch in range(1, epochs + 1):
         losses = []
         for idx in _shuffled_batches(len(expert), batch_size, generator):
-            batch = expert[idx]
-            if original:
-                loss = warm_start_loss(policy, batch.obs, batch.actions, generator)
-            else:
-                loss = policy.offline_losses(batch.obs, batch.actions, batch.labels, generator)[0]
+            loss = loss_of(expert[idx], generator)
             _stop_if_not_finite(loss, {"bc_loss": loss}, "the behaviour-cloning warm start")
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
             losses.append(loss.detach())
-        mean_loss = torch.stack(losses).mean().item()
-    return mean_loss
+        result.epochs, result.train_loss = epoch, torch.stack(losses).mean().item()
+        if not early_stopping:
+            continue
+        with torch.no_grad():
+            # The same codes every epoch, so that epochs are compared on the same draws.
+            val_loss = loss_of(validation, torch.Generator().manual_seed(0)).item()
+        if result.best_val_loss is None or val_loss < result.best_val_loss:
+            result.best_val_loss, result.best_epoch = val_loss, epoch
+            best_state = {k: v.detach().clone() for k, v in policy.state_dict().items()}
+        elif epoch - result.best_epoch >= patience:
+            break
+    if best_state is not None:
+        policy.load_state_dict(best_state)
+    return result
+
+
+def split_for_cloning(episodes: list[int], fraction: float) -> tuple[list[int], list[int]]:
+    """The train episodes to clone on and the ones held out to stop cloning early (at least one, evenly
+    spread so that every role and strategy of the recipe's ordering is among them)."""
+    count = max(1, round(fraction * len(episodes)))
+    if count >= len(episodes):
+        raise ValueError(
+            f"bc_val_fraction={fraction} holds out all {len(episodes)} train episodes; lower it, or set "
+            "bc_patience=0 to clone on all of them for bc_epochs."
+        )
+    held = set(_spread(episodes, count))
+    return [e for e in episodes if e not in held], sorted(held)
 
 
 @torch.no_grad()
@@ -474,11 +520,8 @@ def _train(cfg: GailTrainConfig) -> TrainResult:
                 logger.info("Warm start from %s", cfg.policy.pretrained_path)
             if cfg.bc_epochs:
                 clock = time.perf_counter()
-                loss = bc_warm_start(
-                    policy, optimizers["policy"], expert, cfg.bc_epochs, cfg.batch_size, generator
-                )
+                _clone(cfg, dataset, split["train"], expert, policy, optimizers["policy"], generator)
                 seconds["bc"] += time.perf_counter() - clock
-                logger.info("Behaviour cloning: %d epochs, final loss %.4f", cfg.bc_epochs, loss)
                 if cfg.z_prior == "expert":
                     streams.redraw_codes()  # the first episodes' codes came from ψ before cloning
             else:
@@ -499,6 +542,35 @@ def _train(cfg: GailTrainConfig) -> TrainResult:
     result.best_success = state.best_success if state.best_success >= 0 else None
     result.seconds = dict(seconds)
     return result
+
+
+def _clone(cfg, dataset, train, expert, policy, optimizer, generator) -> None:
+    """The behaviour-cloning phase: ``bc_epochs`` on all train demos, or with ``bc_patience`` until a held
+    out slice of them stops improving."""
+    validation = None
+    if cfg.bc_patience:
+        history, labels = policy.config.history, expert.labels is not None
+        cloned, held = split_for_cloning(train, cfg.bc_val_fraction)
+        device = expert.obs.device
+        validation = load_expert_data(dataset, held, history, labels).to(device)
+        expert = load_expert_data(dataset, cloned, history, labels).to(device)
+    result = bc_warm_start(
+        policy, optimizer, expert, cfg.bc_epochs, cfg.batch_size, generator, validation, cfg.bc_patience
+    )
+    if validation is None:
+        logger.info("Behaviour cloning: %d epochs, final loss %.4f", result.epochs, result.train_loss)
+    else:
+        logger.info(
+            "Behaviour cloning: stopped after %d epochs (cap %d, patience %d); kept epoch %d, held-out loss "
+            "%.4f on %d samples; its train loss %.4f",
+            result.epochs,
+            cfg.bc_epochs,
+            cfg.bc_patience,
+            result.best_epoch,
+            result.best_val_loss,
+            len(validation),
+            result.train_loss,
+        )
 
 
 def _gail_updates(cfg, state: TrainState, expert, demos, processors, seconds, result: TrainResult) -> None:

@@ -108,7 +108,7 @@ def test_recipe_plays_every_count_in_every_role_and_replaces_failures(tmp_path, 
     failing_seed = recipes.SEED_BLOCK + 1  # the second held-out seed of a seed-0 recipe
     calls = []
 
-    def fake_demonstrate(strategies, roles, seeds, max_steps, workers, progress):
+    def fake_demonstrate(strategies, roles, seeds, max_steps, workers, progress, perturbation=None):
         calls.append(len(seeds))
         return [
             _fake_episode(s, r, seed, seed != failing_seed)
@@ -213,3 +213,66 @@ def test_scripted_human_needs_the_simulations_in_process():
     workers = SimpleNamespace(envs=SimpleNamespace(num_envs=1), steps=np.zeros(1, np.int64), max_steps=300)
     with pytest.raises(ValueError, match="in_process=True"):
         handover.ScriptedHuman([0], [0]).act(workers)
+
+
+def test_a_perturbed_demonstration_executes_pushes_but_records_the_clean_action(monkeypatch):
+    executed = []
+    step = handover.HandoverEnv.step
+
+    def recording_step(self, action):
+        executed.append(np.array(action, dtype=np.float32))
+        return step(self, action)
+
+    monkeypatch.setattr(handover.HandoverEnv, "step", recording_step)
+    perturbation = handover.Perturbation(rate=0.3, scale=0.5, steps=3)
+    (clean,) = demonstrate([0], [0], [5], max_steps=30)
+    executed.clear()
+    (pushed,) = demonstrate([0], [0], [5], max_steps=30, perturbation=perturbation)
+    pushes = perturbation.pushes(5, 30)
+    executed = np.stack(executed)
+    # The env ran the scripted action plus the pushes; the episode holds the scripted action alone.
+    np.testing.assert_allclose(executed, np.clip(pushed.actions + pushes, -1, 1), atol=1e-6)
+    assert pushed.extra["perturbed_steps"] == int(pushes.any(axis=1).sum()) > 0
+    assert not pushes[:, [3, 4, 5, 6, 10, 11, 12, 13]].any()  # rotation and gripper never pushed
+    # Same scene and style: identical until the first push, then the hands are elsewhere.
+    first = int(np.flatnonzero(pushes.any(axis=1))[0])
+    np.testing.assert_array_equal(pushed.states[: first + 1], clean.states[: first + 1])
+    assert np.abs(pushed.states[first + 2 :] - clean.states[first + 2 :]).max() > 1e-3
+
+
+def test_recovery_recipe_perturbs_the_train_demonstrations_only(tmp_path, monkeypatch):
+    recovery, default = load_recipe("handover_recovery"), load_recipe("handover")
+    assert (recovery.episodes, recovery.seed, recovery.roles) == (
+        default.episodes,
+        default.seed,
+        default.roles,
+    )
+    assert recovery.split_perturbation("train") == handover.Perturbation(rate=0.02, scale=0.5, steps=4)
+    assert recovery.split_perturbation("heldout") is None and default.split_perturbation("train") is None
+    seen = []
+
+    def fake_demonstrate(strategies, roles, seeds, max_steps, workers, progress, perturbation=None):
+        seen.append((len(seeds), perturbation))
+        return [_fake_episode(s, r, seed, True) for s, r, seed in zip(strategies, roles, seeds, strict=True)]
+
+    monkeypatch.setattr(handover, "demonstrate", fake_demonstrate)
+    tiny = load_recipe("handover_tiny")
+    tiny.perturbation = {"train": {"rate": 0.1, "scale": 0.2, "steps": 2}}
+    build_dataset(tiny, root=tmp_path / "ds", progress=False)
+    assert seen == [(2, handover.Perturbation(0.1, 0.2, 2)), (2, None)]
+
+
+@pytest.mark.parametrize(
+    ("perturbation", "message"),
+    [
+        ({"test": {"rate": 0.1, "scale": 0.2, "steps": 2}}, r"splits \['test'\] that episodes does not"),
+        ({"train": {"rate": 0.1, "scale": 0.2}}, r"perturbation.train must give exactly"),
+        ({"train": {"rate": 2.0, "scale": 0.2, "steps": 2}}, r"perturbation.train: .*0 <= rate <= 1"),
+    ],
+)
+def test_bad_perturbations_are_named(tmp_path, perturbation, message):
+    fields = yaml.safe_load((recipes.RECIPES_DIR / "handover_tiny.yaml").read_text())
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(fields | {"perturbation": perturbation}))
+    with pytest.raises(ValueError, match=message):
+        load_recipe(path)

@@ -357,3 +357,49 @@ def test_processors_keep_labels_batch_single_frames_and_return_actions_on_cpu(po
     assert single[OBS_STATE].shape == (1, 10)
     action = postprocessor(policy.select_action(single))
     assert action.shape == (1, 4) and action.device.type == "cpu"
+
+
+def test_initial_std_follows_the_data_and_the_gripper_has_its_own():
+    stats = {ACTION: {"std": torch.tensor([0.2, 0.01, 0.9, 0.0])}}
+    config = make_config(std_from_data=0.5, gripper_dims=(2,), gripper_std=0.05)
+    policy = CogailPolicy(config, dataset_stats=stats)
+    torch.testing.assert_close(policy.model.log_std.exp(), torch.tensor([0.1, 0.005, 0.05, 1e-3]))
+    # Without stats (a checkpoint being loaded) the constant applies until the saved weights replace it.
+    assert CogailPolicy(make_config(std_from_data=0.5)).model.log_std.tolist() == [0.0] * 4
+    # The default ignores the stats: the original's log_std_init for every dimension.
+    assert CogailPolicy(make_config(), dataset_stats=stats).model.log_std.tolist() == [0.0] * 4
+
+
+def test_gripper_mean_is_bounded_and_sampled_commands_rarely_flip():
+    torch.manual_seed(0)
+    policy = CogailPolicy(make_config(gripper_dims=(1, 3), gripper_std=0.1))
+    with torch.no_grad():
+        policy.model.actor.net[-2].bias.copy_(torch.tensor([0.0, 50.0, 0.0, -50.0]))  # a decided command
+        obs, z = torch.rand(512, 100), torch.rand(512, 2) * 2 - 1
+        mean = policy.model.actor(obs, z)
+        samples = policy.distribution(obs, z).sample()
+    assert mean[:, [1, 3]].abs().max() <= 1.0 and mean[:, [0, 2]].abs().max() > 1.0
+    assert (samples[:, 1] > 0).all() and (samples[:, 3] < 0).all()
+
+
+def test_exploration_fields_survive_a_checkpoint(tmp_path):
+    stats = {ACTION: {"std": torch.tensor([0.2, 0.4, 0.6, 0.8])}}
+    policy = CogailPolicy(make_config(std_from_data=0.5, gripper_dims=(3,)), dataset_stats=stats)
+    policy.save_pretrained(tmp_path)
+    loaded = CogailPolicy.from_pretrained(tmp_path)
+    assert (loaded.config.std_from_data, loaded.config.gripper_dims) == (0.5, (3,))
+    torch.testing.assert_close(loaded.model.log_std, policy.model.log_std)
+
+
+@pytest.mark.parametrize(
+    ("fields", "message"),
+    [
+        ({"std_from_data": 0.0}, "std_from_data"),
+        ({"gripper_std": -1.0}, "gripper_std"),
+        ({"gripper_dims": (1, 1)}, "distinct"),
+        ({"gripper_dims": (4,)}, r"lie beyond the 4-D action"),
+    ],
+)
+def test_bad_exploration_fields_are_named(fields, message):
+    with pytest.raises(ValueError, match=message):
+        CogailPolicy(make_config(**fields))

@@ -49,7 +49,18 @@ class CogailConfig(PreTrainedConfig):
         actor_hidden: Hidden sizes of the actor MLP (Tanh), input K*S + latent_dim.
         critic_hidden: Hidden sizes of the critic MLP (Tanh), input K*S + latent_dim.
         psi_hidden: Width of ψ's two hidden ReLU layers; ψ's input is K*S + A_H, its output tanh-squashed.
-        log_std_init: Initial value of the state-independent log standard deviation.
+        log_std_init: Initial value of the state-independent log standard deviation (every dimension).
+        std_from_data: When set, the initial standard deviation of each action dimension is this factor
+            times the dataset's standard deviation of that dimension (the ``action`` stats the policy is
+            built with), instead of ``exp(log_std_init)``: exploration then starts on the scale of the
+            demonstrations, whose dimensions can differ by 40x (the handover's 0.01-0.39). None (the
+            default, the original's) uses ``log_std_init``. A policy loaded from a checkpoint keeps the
+            log standard deviation it saved.
+        gripper_dims: Action dimensions that are gripper commands (the handover's 6 and 13: +1 closes, -1
+            opens). Their mean is squashed into (-1, 1) by a tanh, the command's range, and their
+            initial standard deviation is ``gripper_std``, so sampled actions rarely flip the command
+            where the mean is decided; () (the default) treats every dimension alike.
+        gripper_std: Initial standard deviation of the ``gripper_dims``.
         bc_weight: Weight of the behaviour-cloning MSE between the mean and the expert action.
         bc_code: The code behaviour cloning conditions the mean on. "prior": z ~ U(-1, 1), independent of
             the demonstration (the original's warm start): z then carries nothing and the clone averages
@@ -85,6 +96,9 @@ class CogailConfig(PreTrainedConfig):
     critic_hidden: tuple[int, ...] = (64, 64)
     psi_hidden: int = 64
     log_std_init: float = 0.0
+    std_from_data: float | None = None
+    gripper_dims: tuple[int, ...] = ()
+    gripper_std: float = 0.1
 
     # Losses.
     bc_weight: float = 1.0
@@ -102,6 +116,7 @@ class CogailConfig(PreTrainedConfig):
         super().__post_init__()
         self.actor_hidden = tuple(self.actor_hidden)
         self.critic_hidden = tuple(self.critic_hidden)
+        self.gripper_dims = tuple(int(d) for d in self.gripper_dims)
         if self.history < 1:
             raise ValueError(f"`history` must be at least 1 frame, got {self.history}.")
         if self.latent_dim < 0:
@@ -127,6 +142,14 @@ class CogailConfig(PreTrainedConfig):
                 raise ValueError(f"`{name}` needs at least one positive layer width, got {hidden}.")
         if self.psi_hidden < 1:
             raise ValueError(f"`psi_hidden` must be positive, got {self.psi_hidden}.")
+        if self.std_from_data is not None and self.std_from_data <= 0:
+            raise ValueError(f"`std_from_data` must be positive (or null), got {self.std_from_data}.")
+        if self.gripper_std <= 0:
+            raise ValueError(f"`gripper_std` must be positive, got {self.gripper_std}.")
+        if len(set(self.gripper_dims)) != len(self.gripper_dims) or min(self.gripper_dims, default=0) < 0:
+            raise ValueError(
+                f"`gripper_dims` must list distinct action dimensions >= 0, got {self.gripper_dims}."
+            )
 
     @property
     def uses_gail(self) -> bool:
@@ -171,6 +194,12 @@ class CogailConfig(PreTrainedConfig):
 
     def validate_features(self) -> None:
         validate_joint_features(self)
+        beyond = [d for d in self.gripper_dims if d >= self.action_dim]
+        if beyond:
+            raise ValueError(
+                f"`gripper_dims` {beyond} lie beyond the {self.action_dim}-D action; name gripper command "
+                f"dimensions between 0 and {self.action_dim - 1} (the handover's: 6 13)."
+            )
 
     @property
     def observation_delta_indices(self) -> list[int]:

@@ -40,12 +40,16 @@ class CogailPolicy(NamedWeightFileErrors, PreTrainedPolicy):
         """
         Args:
             config: Policy configuration; its input/output features must be set (``make_policy`` does it).
-            kwargs: ``dataset_stats`` / ``dataset_meta`` as passed by ``make_policy``; unused here.
+            kwargs: ``dataset_stats`` / ``dataset_meta`` as passed by ``make_policy``; the action stats set
+                the initial standard deviation where ``config.std_from_data`` asks for it.
         """
         super().__init__(config)
         config.validate_features()
         self.config = config
         self.model = self._build_model()
+        stats = (kwargs.get("dataset_stats") or {}).get(ACTION)
+        if stats is not None:
+            self.model.init_log_std(config, torch.as_tensor(stats["std"], dtype=torch.float32))
         self._z_generator = torch.Generator()
         self._unstick_generator = torch.Generator()
         seed = config.z_seed if config.z_seed is not None else int(torch.randint(2**62, ()).item())
@@ -304,10 +308,13 @@ class CogailModel(nn.Module):
         self.human_action_dim = config.human_action_dim
         obs_dim = config.history * config.state_dim
         self.actor = ConcatMLP(obs_dim + config.latent_dim, config.actor_hidden, config.action_dim, nn.Tanh)
+        if config.gripper_dims:
+            self.actor.net.append(SquashDims(config.action_dim, config.gripper_dims))
         self.critic = ConcatMLP(
             obs_dim + config.latent_dim, config.critic_hidden, 1, nn.Tanh, head_gain=math.sqrt(2)
         )
         self.log_std = nn.Parameter(torch.full((config.action_dim,), float(config.log_std_init)))
+        self.init_log_std(config)
         self.psi: ConcatMLP | None = None
         if config.latent_dim:
             self.psi = ConcatMLP(
@@ -319,6 +326,21 @@ class CogailModel(nn.Module):
                 out_activation=nn.Tanh,
             )
 
+    @torch.no_grad()
+    def init_log_std(self, config: CogailConfig, action_std: Tensor | None = None) -> None:
+        """The initial log standard deviation: ``log_std_init``, or ``std_from_data`` times the dataset's
+        ``action_std`` (A,) where both are given, with the gripper dimensions at ``gripper_std``."""
+        std = torch.full_like(self.log_std, math.exp(config.log_std_init))
+        if config.std_from_data is not None and action_std is not None:
+            if action_std.shape != std.shape:
+                raise ValueError(
+                    f"The dataset's action std has shape {tuple(action_std.shape)}, the policy's action "
+                    f"{tuple(std.shape)}; build the policy from the dataset it trains on."
+                )
+            std = (config.std_from_data * action_std).clamp_min(MIN_STD)
+        std[list(config.gripper_dims)] = config.gripper_std
+        self.log_std.copy_(std.log())
+
     def human_reconstruction_error(self, obs: Tensor, actions: Tensor, codes: Tensor | None = None) -> Tensor:
         """Unweighted L_a: mean ‖a_H − μ_H(obs, ψ(obs, a_H))‖₂ over expert samples (plain, not squared).
 
@@ -327,6 +349,23 @@ class CogailModel(nn.Module):
         human = actions[:, : self.human_action_dim]
         mean = self.actor(obs, self.psi(obs, human) if codes is None else codes)
         return torch.linalg.vector_norm(human - mean[:, : self.human_action_dim], dim=1).mean()
+
+
+MIN_STD = 1e-3
+"""Floor of an initial standard deviation taken from data (a dimension the expert never moves)."""
+
+
+class SquashDims(nn.Module):
+    """Tanh on some dimensions of the last axis (bounded commands), identity on the others."""
+
+    def __init__(self, size: int, dims: tuple[int, ...]):
+        super().__init__()
+        mask = torch.zeros(size, dtype=torch.bool)
+        mask[list(dims)] = True
+        self.register_buffer("mask", mask, persistent=False)
+
+    def forward(self, x: Tensor) -> Tensor:
+        return torch.where(self.mask, torch.tanh(x), x)
 
 
 class ConcatMLP(nn.Module):
