@@ -64,6 +64,12 @@ def _parser() -> argparse.ArgumentParser:
         "--split", default="heldout", help="split of the dataset to replay (default: heldout)"
     )
     replay.add_argument(
+        "--episodes",
+        type=int,
+        default=0,
+        help="replay this many of the split's demos, spread over its roles and strategies (default: all)",
+    )
+    replay.add_argument(
         "--output_dir",
         type=Path,
         help="where to write replay_eval.json (default: outputs/eval/<time>_replay)",
@@ -114,7 +120,12 @@ def run_replay(args: argparse.Namespace) -> tuple[dict, Path]:
     from cogail_lerobot.data.metadata import load_metadata
     from cogail_lerobot.data.recipes import default_root
     from cogail_lerobot.envs.simulators import TRAINING_ENVS
-    from cogail_lerobot.evaluation.replay import load_replay_demos, replay_evaluate, scripted_reference
+    from cogail_lerobot.evaluation.replay import (
+        load_replay_demos,
+        replay_evaluate,
+        scripted_reference,
+        spread_episodes,
+    )
 
     if args.robot == "policy":
         if args.policy_path is None:
@@ -133,7 +144,9 @@ def run_replay(args: argparse.Namespace) -> tuple[dict, Path]:
     if args.split not in split:
         raise ValueError(f"Dataset at {root} has no split {args.split!r}; it has {sorted(split)}.")
     dataset = LeRobotDataset(repo_id, root=root, video_backend="pyav")
-    episodes = list(split[args.split])
+    if args.episodes < 0:
+        raise ValueError(f"--episodes must be >= 0 (0 replays the whole split), got {args.episodes}.")
+    episodes = spread_episodes(list(split[args.split]), args.episodes)
     env = TRAINING_ENVS[args.env_type] if args.env_type else None
     demos = load_replay_demos(dataset, episodes, env)
 

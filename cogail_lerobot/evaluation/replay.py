@@ -108,6 +108,14 @@ def _rate_by(groups: np.ndarray, success: np.ndarray) -> dict[str, float]:
     return {str(g): float(success[groups == g].mean()) for g in np.unique(groups)}
 
 
+def spread_episodes(episodes: list[int], count: int) -> list[int]:
+    """``count`` of ``episodes`` evenly spaced (all for 0): the recipes list a split role by role and
+    strategy by strategy, so its first ``count`` would cover only the first of them."""
+    if not count or count >= len(episodes):
+        return episodes
+    return [episodes[i] for i in np.linspace(0, len(episodes) - 1, count).round().astype(int)]
+
+
 def load_demo_actions(dataset: LeRobotDataset, episodes: Sequence[int]) -> list[np.ndarray]:
     """The recorded (T_e, A) joint actions of each of ``episodes``, in that order."""
     columns = dataset.hf_dataset.with_format("numpy", columns=[ACTION, "episode_index"])[:]

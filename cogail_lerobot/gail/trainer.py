@@ -41,7 +41,7 @@ from cogail_lerobot.data.expert import ExpertData, check_dataset_features, load_
 from cogail_lerobot.data.metadata import load_metadata
 from cogail_lerobot.data.recipes import build_if_missing, default_root, load_recipe
 from cogail_lerobot.envs.simulators import open_simulator, training_env
-from cogail_lerobot.evaluation.replay import ReplayDemos, load_replay_demos, replay_evaluate
+from cogail_lerobot.evaluation.replay import ReplayDemos, load_replay_demos, replay_evaluate, spread_episodes
 from cogail_lerobot.gail.checkpoint import (
     TrainState,
     load_training_checkpoint,
@@ -162,7 +162,7 @@ def split_for_cloning(episodes: list[int], fraction: float) -> tuple[list[int], 
             f"bc_val_fraction={fraction} holds out all {len(episodes)} train episodes; lower it, or set "
             "bc_patience=0 to clone on all of them for bc_epochs."
         )
-    held = set(_spread(episodes, count))
+    held = set(spread_episodes(episodes, count))
     return [e for e in episodes if e not in held], sorted(held)
 
 
@@ -489,7 +489,7 @@ def _train(cfg: GailTrainConfig) -> TrainResult:
     preprocessor, postprocessor = _make_processors(cfg, dataset)
     history, device = policy.config.history, policy.model.log_std.device
     expert = load_expert_data(dataset, split["train"], history, needs_labels).to(device)
-    heldout = _spread(split.get("heldout", []), cfg.eval_episodes)
+    heldout = spread_episodes(split.get("heldout", []), cfg.eval_episodes)
     demos = load_replay_demos(dataset, heldout, env) if heldout else None
     logger.info(
         "%s on %s in %s: %d expert samples from %d train episodes, %d held-out episodes for replay",
@@ -725,14 +725,6 @@ def _code_prior(
     return ExpertCodePrior(
         policy.model.psi, expert.obs, expert.actions[:, : policy.config.human_action_dim], rng
     )
-
-
-def _spread(episodes: list[int], count: int) -> list[int]:
-    """``count`` of ``episodes`` evenly spaced (all for 0): the recipes list a split role by role and
-    strategy by strategy, so its first ``count`` would cover only the first of them."""
-    if not count or count >= len(episodes):
-        return episodes
-    return [episodes[i] for i in np.linspace(0, len(episodes) - 1, count).round().astype(int)]
 
 
 def _make_processors(cfg: GailTrainConfig, dataset: LeRobotDataset):

@@ -140,6 +140,12 @@ def test_replay_command_writes_success_rate_and_per_episode_outcomes(tmp_path, c
         mine = [e["success"] for e in report["episodes"] if str(e["strategy"]) == strategy]
         assert rate == np.mean(mine)
     assert "replay success" in capsys.readouterr().out
+    # --episodes N replays N demos spread over the split: its first and last of three for N = 2.
+    assert commands.main([*argv[:-1], str(tmp_path / "ev2"), "--episodes=2"]) == 0
+    two = json.loads((tmp_path / "ev2" / "replay_eval.json").read_text())
+    heldout = load_split(root)["heldout"]
+    assert [e["episode_index"] for e in two["episodes"]] == [heldout[0], heldout[-1]]
+    assert commands.main([*argv, "--episodes=-1"]) == 2
 
 
 def test_replay_command_rejects_a_folder_that_is_not_a_checkpoint(tmp_path, capsys, make_tiny_dataset):

@@ -15,13 +15,14 @@ from lerobot.utils.constants import ACTION, OBS_STATE
 
 from cogail_lerobot.envs.fetch_quest.simulator import StepResult
 from cogail_lerobot.envs.simulators import FETCH_QUEST, HANDOVER, dataset_env, replay_batch_size
+from cogail_lerobot.evaluation.replay import spread_episodes
 from cogail_lerobot.gail import commands
 from cogail_lerobot.gail.discriminator import Discriminator, discriminator_loss
 from cogail_lerobot.gail.normalizer import ReturnScaler
 from cogail_lerobot.gail.parsing import parse_config
 from cogail_lerobot.gail.presets import BUDGETS, HANDOVER_BUDGETS, expand_short_form
 from cogail_lerobot.gail.rollout import EpisodeStreams, Rollout
-from cogail_lerobot.gail.trainer import _spread, collect_rollout, compute_advantages, discriminator_reward
+from cogail_lerobot.gail.trainer import collect_rollout, compute_advantages, discriminator_reward
 from cogail_lerobot.policies.cogail.configuration_cogail import CogailConfig
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
 
@@ -116,7 +117,7 @@ def test_least_squares_loss_pulls_expert_scores_to_one_and_policy_scores_to_minu
 
 
 @pytest.mark.parametrize("loss", ["bce", "ls"])
-def test_reward_is_the_discriminators_raw_score_scaled_by_the_return_spread(loss):
+def test_reward_is_the_discriminators_raw_score_scaled_by_the_returnspread_episodes(loss):
     torch.manual_seed(0)
     disc = Discriminator(obs_dim=4, action_dim=2, hidden=8, loss=loss)
     rollout = Rollout.empty(6, 3, obs_dim=4, latent_dim=0, action_dim=2)
@@ -211,7 +212,7 @@ def test_a_partial_replay_evaluation_spreads_over_every_role_and_strategy():
     # The default recipe's held-out split: role by role, strategy by strategy ([9, 8, 8, 8] per role).
     labels = [(role, s) for role in (0, 1) for s, count in enumerate([9, 8, 8, 8]) for _ in range(count)]
     episodes = list(range(100, 100 + len(labels)))
-    chosen = _spread(episodes, 8)
+    chosen = spread_episodes(episodes, 8)
     assert len(set(chosen)) == 8 and set(chosen) <= set(episodes)
     assert {labels[e - 100] for e in chosen} == {(role, s) for role in (0, 1) for s in range(4)}
-    assert _spread(episodes, 0) == episodes and _spread(episodes[:3], 5) == episodes[:3]
+    assert spread_episodes(episodes, 0) == episodes and spread_episodes(episodes[:3], 5) == episodes[:3]
