@@ -562,7 +562,7 @@ def _clone(cfg, dataset, train, expert, policy, optimizer, generator) -> None:
     else:
         logger.info(
             "Behaviour cloning: stopped after %d epochs (cap %d, patience %d); kept epoch %d, held-out loss "
-            "%.4f on %d samples; its train loss %.4f",
+            "%.4f on %d samples; last epoch's train loss %.4f",
             result.epochs,
             cfg.bc_epochs,
             cfg.bc_patience,
