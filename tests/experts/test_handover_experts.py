@@ -256,15 +256,17 @@ def test_recovery_recipe_perturbs_the_train_demonstrations_only(tmp_path, monkey
     assert recovery.split_perturbation("heldout") is None and default.split_perturbation("train") is None
     seen = []
 
-    def fake_demonstrate(strategies, roles, seeds, max_steps, workers, progress, perturbation=None):
-        seen.append((len(seeds), perturbation))
+    def fake_demonstrate(
+        strategies, roles, seeds, max_steps, workers, progress, controller, perturbation=None
+    ):
+        seen.append((len(seeds), perturbation, controller))
         return [_fake_episode(s, r, seed, True) for s, r, seed in zip(strategies, roles, seeds, strict=True)]
 
     monkeypatch.setattr(handover, "demonstrate", fake_demonstrate)
     tiny = load_recipe("handover_tiny")
     tiny.perturbation = {"train": {"rate": 0.1, "scale": 0.2, "steps": 2}}
     build_dataset(tiny, root=tmp_path / "ds", progress=False)
-    assert seen == [(2, handover.Perturbation(0.1, 0.2, 2)), (2, None)]
+    assert seen == [(2, handover.Perturbation(0.1, 0.2, 2), tiny.controller), (2, None, tiny.controller)]
 
 
 @pytest.mark.parametrize(
