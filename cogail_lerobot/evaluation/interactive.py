@@ -27,7 +27,13 @@ from lerobot.envs.configs import EnvConfig
 from torch import nn
 
 from cogail_lerobot.envs.fetch_quest.layout import MAX_STEPS
-from cogail_lerobot.envs.simulators import FETCH_QUEST, Simulator, TrainingEnv, open_simulator
+from cogail_lerobot.envs.simulators import (
+    FETCH_QUEST,
+    Simulator,
+    TrainingEnv,
+    open_simulator,
+    replay_batch_size,
+)
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
 from cogail_lerobot.rollouts.engine import Outcome, Recorder, Step, run_episodes
 from cogail_lerobot.rollouts.seats import PolicySeat, RobotSeat
@@ -209,6 +215,26 @@ def play(
         raise ValueError("Self-play (no partner) needs prior_codes, one code per episode.")
     seat = robot if policy is None else PolicySeat(policy, codes=prior_codes if partner is None else None)
     in_process = any(getattr(player, "reads_simulation", False) for player in (seat, partner))
+    batch = num_episodes if in_process else replay_batch_size(env, num_episodes)
+    if partner is None and batch < num_episodes and not recorders and before_step is None:
+        # Self-play in worker processes, one per core at a time: one process per episode of a large
+        # evaluation would hold a simulator and torch each (about 1 GB apiece).
+        parts = [
+            play(
+                robot,
+                None,
+                len(rows),
+                prior_codes[rows],
+                max_steps,
+                record_codes,
+                env=env,
+                scene_seeds=None if scene_seeds is None else scene_seeds[rows],
+                roles=None if roles is None else roles[rows],
+                env_config=env_config,
+            )
+            for rows in np.array_split(np.arange(num_episodes), -(-num_episodes // batch))
+        ]
+        return _joined(parts)
     if env_config is None:
         env_config = EnvConfig.get_choice_class(env.env_type)(episode_length=max_steps)
     diamonds = env.end_tells_strategy  # by which diamond each agent held, and who first
@@ -246,6 +272,17 @@ def play(
         ends.first_pick,
         recorded,
     )
+
+
+def _joined(parts: Sequence[InteractiveResult]) -> InteractiveResult:
+    """One result of consecutive batches of episodes (the fields a self-play batch fills)."""
+    codes = None if parts[0].codes is None else np.concatenate([p.codes for p in parts], axis=1)
+    joined = {
+        name: np.concatenate([getattr(p, name) for p in parts])
+        for name in ("success", "lengths", "failures", "robot_diamond", "human_diamond", "first_pick")
+        if getattr(parts[0], name) is not None
+    }
+    return InteractiveResult(**joined, codes=codes)
 
 
 def failure_causes(

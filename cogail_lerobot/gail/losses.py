@@ -32,6 +32,7 @@ def strategy_classifier_loss(policy: CogailPolicy, codes: Tensor, labels: Tensor
 def warm_start_loss(
     policy: CogailPolicy, obs: Tensor, actions: Tensor, generator: torch.Generator | None = None
 ) -> Tensor:
-    """MSE of the policy mean, for codes z ~ U(-1, 1), to the expert's joint action (the original's BC)."""
+    """MSE of the policy mean, for codes z ~ U(-1, 1), to the expert's joint action (the original's BC;
+    ``cloning_error`` says in which units)."""
     z = uniform_codes(obs.shape[0], policy.config.latent_dim, obs, generator)
-    return F.mse_loss(policy.model.actor(obs, z), actions)
+    return policy.model.cloning_error(policy.model.actor(obs, z), actions)

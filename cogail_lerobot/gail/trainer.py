@@ -31,7 +31,6 @@ from typing import Any
 
 import numpy as np
 import torch
-import torch.nn.functional as F  # noqa: N812
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.optim import AdamConfig, OptimizerConfig
 from lerobot.policies.factory import make_policy, make_pre_post_processors
@@ -468,7 +467,10 @@ def co_gail_losses(
     if config.lambda_a:
         terms["la_loss"] = (config.lambda_a, policy.model.human_reconstruction_error(obs, actions, codes))
     if config.lambda_bc:
-        terms["bc_loss"] = (config.lambda_bc, F.mse_loss(policy.model.actor(obs, codes), actions))
+        terms["bc_loss"] = (
+            config.lambda_bc,
+            policy.model.cloning_error(policy.model.actor(obs, codes), actions),
+        )
     if lambda_classifier:
         terms["classifier_loss"] = (lambda_classifier, strategy_classifier_loss(policy, codes, expert.labels))
     return terms
@@ -504,6 +506,7 @@ def _train(cfg: GailTrainConfig) -> TrainResult:
 
     policy = make_policy(cfg.policy, ds_meta=dataset.meta)
     policy.config.check_raw_units(f"The {policy.config.type} policy")
+    policy.model.check_data_stats()
     preprocessor, postprocessor = _make_processors(cfg, dataset)
     history, device = policy.config.history, policy.model.log_std.device
     expert = load_expert_data(dataset, split["train"], history, needs_labels).to(device)

@@ -7,16 +7,20 @@ import json
 
 import numpy as np
 import pytest
+import torch
+from lerobot.configs import FeatureType, PolicyFeature
 
 from cogail_lerobot.data.metadata import load_split
 from cogail_lerobot.data.writer import open_dataset
 from cogail_lerobot.envs.handover.state import ACTION_DIM, STATE_DIM
 from cogail_lerobot.envs.simulators import HANDOVER
-from cogail_lerobot.evaluation import protocols
+from cogail_lerobot.evaluation import interactive, protocols
 from cogail_lerobot.evaluation.interactive import HANDOVER_FAILURE_CAUSES, play
 from cogail_lerobot.evaluation.partners import ScriptedPartner
 from cogail_lerobot.evaluation.replay import load_replay_demos, scripted_replay_evaluate
 from cogail_lerobot.experts import handover
+from cogail_lerobot.policies import CogailConfig
+from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
 from cogail_lerobot.rollouts.seats import ScriptedRobotSeat
 
 HANDOVER_SIZES = (STATE_DIM, ACTION_DIM)
@@ -131,3 +135,30 @@ def test_a_switch_event_of_the_other_env_is_refused(handover_tiny_root, tmp_path
     argv += ["--switch.event", "first_door", "--output_dir", str(tmp_path / "s")]
     assert protocols.main(argv) == 2
     assert "first_door is fetch_quest's" in capsys.readouterr().err
+
+
+def test_handover_self_play_runs_one_worker_per_core_at_a_time(monkeypatch):
+    torch.manual_seed(0)
+    config = CogailConfig(device="cpu")
+    config.input_features = {"observation.state": PolicyFeature(type=FeatureType.STATE, shape=(STATE_DIM,))}
+    config.output_features = {"action": PolicyFeature(type=FeatureType.ACTION, shape=(ACTION_DIM,))}
+    policy = CogailPolicy(config)
+    opened, open_simulator = [], interactive.open_simulator
+
+    def counting(env, env_cfg, num_envs, *args):
+        opened.append(num_envs)
+        return open_simulator(env, env_cfg, num_envs, *args)
+
+    monkeypatch.setattr(interactive, "open_simulator", counting)
+    codes = np.linspace(-0.9, 0.9, 6, dtype=np.float32).reshape(3, 2)
+    episodes = {"env": HANDOVER, "scene_seeds": np.array([5, 6, 7]), "roles": np.array([0, 1, 0])}
+    results = []
+    for cores in (8, 2):
+        monkeypatch.setattr("os.cpu_count", lambda cores=cores: cores)
+        results.append(play(policy, None, 3, codes, max_steps=4, record_codes=True, **episodes))
+    assert opened == [3, 2, 1]
+    whole, batched = results
+    for name in ("success", "lengths", "failures"):
+        np.testing.assert_array_equal(getattr(batched, name), getattr(whole, name))
+    np.testing.assert_allclose(batched.codes, whole.codes)
+    assert batched.codes.shape == (4, 3, 2)

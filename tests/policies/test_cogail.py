@@ -403,3 +403,53 @@ def test_exploration_fields_survive_a_checkpoint(tmp_path):
 def test_bad_exploration_fields_are_named(fields, message):
     with pytest.raises(ValueError, match=message):
         CogailPolicy(make_config(**fields))
+
+
+def _data_stats() -> dict[str, dict[str, torch.Tensor]]:
+    gen = torch.Generator().manual_seed(3)
+    return {
+        OBS_STATE: {"mean": torch.rand(10, generator=gen), "std": torch.tensor([0.5] * 9 + [1e-4])},
+        ACTION: {"mean": torch.zeros(4), "std": torch.tensor([0.4, 0.01, 1.0, 0.2])},
+    }
+
+
+def test_state_standardisation_feeds_the_networks_data_scaled_inputs():
+    torch.manual_seed(0)
+    stats = _data_stats()
+    policy = CogailPolicy(make_config(state_norm_from_data=True, history=2), dataset_stats=stats)
+    raw = CogailPolicy(make_config(history=2))
+    raw.model.load_state_dict(policy.model.state_dict(), strict=False)
+    mean, std = stats[OBS_STATE]["mean"], stats[OBS_STATE]["std"].clamp_min(1e-2)
+    obs, z, human = torch.rand(5, 20), torch.rand(5, 2) * 2 - 1, torch.rand(5, 2)
+    scaled = (obs - mean.repeat(2)) / std.repeat(2)
+    # The standardised networks equal the raw ones fed scaled states; z passes through unscaled, ψ's
+    # human action is scaled by the action stats' human half.
+    torch.testing.assert_close(policy.model.actor(obs, z), raw.model.actor(scaled, z))
+    torch.testing.assert_close(policy.model.critic(obs, z), raw.model.critic(scaled, z))
+    human_std = stats[ACTION]["std"][:2]
+    torch.testing.assert_close(policy.model.psi(obs, human), raw.model.psi(scaled, human / human_std))
+
+
+def test_cloning_error_weighs_each_action_dimension_by_its_data_std():
+    stats = _data_stats()
+    policy = CogailPolicy(make_config(bc_norm_from_data=True), dataset_stats=stats)
+    mean, actions = torch.zeros(3, 4), torch.tensor([[0.0, 0.01, 0.0, 0.0]] * 3)
+    # A miss of one std in the 0.01-std dimension: 1 / 4 of the per-dimension mean, not 0.01^2 / 4.
+    assert policy.model.cloning_error(mean, actions).item() == pytest.approx(0.25)
+    assert CogailPolicy(make_config()).model.cloning_error(mean, actions).item() == pytest.approx(0.01**2 / 4)
+
+
+def test_data_stats_travel_in_the_checkpoint_and_missing_ones_are_refused(tmp_path):
+    config = make_config(state_norm_from_data=True, bc_norm_from_data=True)
+    policy = CogailPolicy(config, dataset_stats=_data_stats())
+    policy.save_pretrained(tmp_path)
+    loaded = CogailPolicy.from_pretrained(tmp_path)
+    for name, value in policy.model.state_dict().items():
+        torch.testing.assert_close(loaded.model.state_dict()[name], value)
+    batch = window_batch()
+    loaded.offline_losses(loaded.history_from_batch(batch), batch[ACTION])
+    fresh = CogailPolicy(make_config(state_norm_from_data=True))
+    with pytest.raises(ValueError, match="statistics"):
+        fresh.select_action({OBS_STATE: torch.zeros(1, 10)})
+    with pytest.raises(ValueError, match="statistics"):
+        fresh.offline_losses(fresh.history_from_batch(batch), batch[ACTION])

@@ -61,6 +61,15 @@ class CogailConfig(PreTrainedConfig):
             initial standard deviation is ``gripper_std``, so sampled actions rarely flip the command
             where the mean is decided; () (the default) treats every dimension alike.
         gripper_std: Initial standard deviation of the ``gripper_dims``.
+        state_norm_from_data: Standardise every state column the actor, critic and ψ read (and ψ's human
+            action) with the dataset's mean and std, kept as buffers in the checkpoint, so a column in
+            metres, one in radians and a finger gap of at most 0.08 m reach the first layer on the same
+            scale. False (the default, the original's) feeds them raw; the processors stay identity
+            either way, since rollouts and evaluations feed the networks raw simulator states.
+        bc_norm_from_data: Measure the behaviour-cloning MSE of each action dimension in units of the
+            dataset's std of that dimension (every cloning loss: the warm start, ``cogail_bc``,
+            ``lambda_bc``), so that a command the demonstrations move by 0.01 weighs as much as one they
+            move by 0.4. False (the default, the original's) takes the MSE in raw action units.
         bc_weight: Weight of the behaviour-cloning MSE between the mean and the expert action.
         bc_code: The code behaviour cloning conditions the mean on. "prior": z ~ U(-1, 1), independent of
             the demonstration (the original's warm start): z then carries nothing and the clone averages
@@ -99,6 +108,8 @@ class CogailConfig(PreTrainedConfig):
     std_from_data: float | None = None
     gripper_dims: tuple[int, ...] = ()
     gripper_std: float = 0.1
+    state_norm_from_data: bool = False
+    bc_norm_from_data: bool = False
 
     # Losses.
     bc_weight: float = 1.0

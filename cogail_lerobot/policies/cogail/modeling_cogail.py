@@ -47,9 +47,13 @@ class CogailPolicy(NamedWeightFileErrors, PreTrainedPolicy):
         config.validate_features()
         self.config = config
         self.model = self._build_model()
-        stats = (kwargs.get("dataset_stats") or {}).get(ACTION)
-        if stats is not None:
-            self.model.init_log_std(config, torch.as_tensor(stats["std"], dtype=torch.float32))
+        stats = kwargs.get("dataset_stats") or {}
+        if ACTION in stats:
+            self.model.init_log_std(config, _stat(stats, ACTION, "std"))
+        if OBS_STATE in stats and ACTION in stats:
+            self.model.set_data_stats(
+                *(_stat(stats, key, name) for key in (OBS_STATE, ACTION) for name in ("mean", "std"))
+            )
         self._z_generator = torch.Generator()
         self._unstick_generator = torch.Generator()
         seed = config.z_seed if config.z_seed is not None else int(torch.randint(2**62, ()).item())
@@ -132,6 +136,7 @@ class CogailPolicy(NamedWeightFileErrors, PreTrainedPolicy):
         """
         if self.training:  # eval() walks every submodule; on every step it cost ~20% of an evaluation
             self.eval()
+            self.model.check_data_stats()
         obs = self.history_from_batch(batch)
         if self.config.z_mode == "infer":
             self.last_codes = self._inferred_z(batch, obs)
@@ -258,6 +263,7 @@ class CogailPolicy(NamedWeightFileErrors, PreTrainedPolicy):
             labels: (B,) or (B, 1) strategy labels; read only by types with a strategy classifier.
             generator: Draws the behaviour-cloning z ~ U(-1, 1); None uses torch's global RNG.
         """
+        self.model.check_data_stats()
         terms = self._loss_terms(obs, actions, labels, generator)
         loss = sum((weight * value for weight, value in terms.values()), obs.new_zeros(()))
         return loss, {"loss": loss.item(), **{name: value.item() for name, (_, value) in terms.items()}}
@@ -277,7 +283,10 @@ class CogailPolicy(NamedWeightFileErrors, PreTrainedPolicy):
                 z = codes
             else:
                 z = uniform_codes(obs.shape[0], self.config.latent_dim, obs, generator)
-            terms["bc_loss"] = (self.config.bc_weight, F.mse_loss(self.model.actor(obs, z), actions))
+            terms["bc_loss"] = (
+                self.config.bc_weight,
+                self.model.cloning_error(self.model.actor(obs, z), actions),
+            )
         if self.model.psi is not None and self.config.lambda_a:
             terms["la_loss"] = (
                 self.config.lambda_a,
@@ -309,6 +318,10 @@ def uniform_codes(n: int, dim: int, like: Tensor, generator: torch.Generator | N
     return codes.to(device=like.device, dtype=like.dtype)
 
 
+def _stat(stats: dict, key: str, name: str) -> Tensor:
+    return torch.as_tensor(stats[key][name], dtype=torch.float32)
+
+
 def _checked(batch: dict[str, Tensor], key: str) -> Tensor:
     """``batch[key]``, after making sure it exists and is finite (a NaN would silently poison training)."""
     if key not in batch:
@@ -330,13 +343,24 @@ class CogailModel(nn.Module):
     def __init__(self, config: CogailConfig):
         super().__init__()
         self.human_action_dim = config.human_action_dim
+        self.history = config.history
         obs_dim = config.history * config.state_dim
-        self.actor = ConcatMLP(obs_dim + config.latent_dim, config.actor_hidden, config.action_dim, nn.Tanh)
+        norm = config.state_norm_from_data
+        self.actor = ConcatMLP(
+            obs_dim + config.latent_dim, config.actor_hidden, config.action_dim, nn.Tanh, standardize=norm
+        )
         if config.gripper_dims:
             self.actor.net.append(SquashDims(config.action_dim, config.gripper_dims))
         self.critic = ConcatMLP(
-            obs_dim + config.latent_dim, config.critic_hidden, 1, nn.Tanh, head_gain=math.sqrt(2)
+            obs_dim + config.latent_dim,
+            config.critic_hidden,
+            1,
+            nn.Tanh,
+            head_gain=math.sqrt(2),
+            standardize=norm,
         )
+        self.action_scale = Standardize(config.action_dim) if config.bc_norm_from_data else None
+        """The dataset's action std that ``cloning_error`` measures each dimension in."""
         self.log_std = nn.Parameter(torch.full((config.action_dim,), float(config.log_std_init)))
         self.init_log_std(config)
         self.psi: ConcatMLP | None = None
@@ -348,7 +372,50 @@ class CogailModel(nn.Module):
                 nn.ReLU,
                 head_gain=math.sqrt(2),
                 out_activation=nn.Tanh,
+                standardize=norm,
             )
+
+    @torch.no_grad()
+    def set_data_stats(
+        self, state_mean: Tensor, state_std: Tensor, action_mean: Tensor, action_std: Tensor
+    ) -> None:
+        """Give the input standardisations and the cloning scale the dataset's per-column statistics."""
+        state_mean, state_std = (
+            state_mean.repeat(self.history),
+            state_std.clamp_min(STATE_STD_FLOOR).repeat(self.history),
+        )
+        for net, extra in (
+            (self.actor, None),
+            (self.critic, None),
+            (self.psi, slice(None, self.human_action_dim)),
+        ):
+            if net is None or net.input_norm is None:
+                continue
+            tail = net.input_norm.mean.shape[0] - state_mean.shape[0]
+            if extra is None:  # the code z, already in [-1, 1]
+                mean, std = state_mean.new_zeros(tail), state_std.new_ones(tail)
+            else:
+                mean, std = action_mean[extra], action_std[extra].clamp_min(MIN_STD)
+            net.input_norm.set(torch.cat([state_mean, mean]), torch.cat([state_std, std]))
+        if self.action_scale is not None:
+            self.action_scale.set(action_mean, action_std.clamp_min(MIN_STD))
+
+    def check_data_stats(self) -> None:
+        """Refuse to run networks whose data statistics were never set (they would return NaN)."""
+        scales = [m for m in self.modules() if isinstance(m, Standardize)]
+        if not all(m.ready for m in scales):
+            raise ValueError(
+                "This policy standardises with its dataset's statistics (`state_norm_from_data` or "
+                "`bc_norm_from_data`), but has none: build it with make_policy(config, ds_meta=dataset.meta) "
+                "(cogail train does) or from a checkpoint saved with them."
+            )
+
+    def cloning_error(self, mean: Tensor, actions: Tensor) -> Tensor:
+        """Behaviour-cloning MSE of the mean to the expert actions, in the dataset's std per dimension
+        where ``bc_norm_from_data`` asks for it, else in raw action units."""
+        if self.action_scale is None:
+            return F.mse_loss(mean, actions)
+        return ((mean - actions) / self.action_scale.std).square().mean()
 
     @torch.no_grad()
     def init_log_std(self, config: CogailConfig, action_std: Tensor | None = None) -> None:
@@ -376,7 +443,35 @@ class CogailModel(nn.Module):
 
 
 MIN_STD = 1e-3
-"""Floor of an initial standard deviation taken from data (a dimension the expert never moves)."""
+"""Floor of an action std taken from data (a dimension the expert never moves)."""
+STATE_STD_FLOOR = 1e-2
+"""Floor of a state column's std in the input standardisation: a column the demos barely vary (a
+centimetre) is not blown up into large inputs where a rollout does vary it."""
+
+
+class Standardize(nn.Module):
+    """``(x - mean) / std`` per column, with statistics kept in the checkpoint (inf until set)."""
+
+    def __init__(self, size: int):
+        super().__init__()
+        self.register_buffer("mean", torch.full((size,), torch.inf))
+        self.register_buffer("std", torch.full((size,), torch.inf))
+
+    def set(self, mean: Tensor, std: Tensor) -> None:
+        if mean.shape != self.mean.shape or std.shape != self.std.shape:
+            raise ValueError(
+                f"Statistics of shape {tuple(mean.shape)} / {tuple(std.shape)} for {self.mean.shape[0]} "
+                "columns; build the policy from the dataset it trains on."
+            )
+        self.mean.copy_(mean)
+        self.std.copy_(std)
+
+    @property
+    def ready(self) -> bool:
+        return bool(torch.isfinite(self.mean).all() and torch.isfinite(self.std).all())
+
+    def forward(self, x: Tensor) -> Tensor:
+        return (x - self.mean) / self.std
 
 
 class SquashDims(nn.Module):
@@ -396,7 +491,7 @@ class ConcatMLP(nn.Module):
     """MLP over the concatenation of its inputs, orthogonally initialised as in the original code.
 
     Hidden layers get gain √2, the head ``head_gain`` (1 for the action mean, as its Gaussian head has);
-    biases start at zero.
+    biases start at zero. With ``standardize`` the input is first standardised (``Standardize``).
     """
 
     def __init__(
@@ -407,8 +502,10 @@ class ConcatMLP(nn.Module):
         activation: type[nn.Module],
         head_gain: float = 1.0,
         out_activation: type[nn.Module] | None = None,
+        standardize: bool = False,
     ):
         super().__init__()
+        self.input_norm = Standardize(in_dim) if standardize else None
         layers: list[nn.Module] = []
         for width in hidden:
             layers += [_orthogonal(nn.Linear(in_dim, width), math.sqrt(2)), activation()]
@@ -419,7 +516,8 @@ class ConcatMLP(nn.Module):
         self.net = nn.Sequential(*layers)
 
     def forward(self, *inputs: Tensor) -> Tensor:
-        return self.net(torch.cat(inputs, dim=-1))
+        x = torch.cat(inputs, dim=-1)
+        return self.net(x if self.input_norm is None else self.input_norm(x))
 
 
 def _orthogonal(layer: nn.Linear, gain: float) -> nn.Linear:
