@@ -254,6 +254,10 @@ def test_recovery_recipe_perturbs_the_train_demonstrations_only(tmp_path, monkey
     )
     assert recovery.split_perturbation("train") == handover.Perturbation(rate=0.02, scale=0.5, steps=4)
     assert recovery.split_perturbation("heldout") is None and default.split_perturbation("train") is None
+    large = load_recipe("handover_recovery_large")
+    assert large.episodes["heldout"] == default.episodes["heldout"] and large.seed == default.seed
+    assert sum(large.episodes["train"]) >= 2 * sum(default.episodes["train"])
+    assert large.split_perturbation("train") == handover.Perturbation(rate=0.05, scale=0.5, steps=4)
     seen = []
 
     def fake_demonstrate(
