@@ -30,6 +30,7 @@ import tempfile
 import time
 from collections import defaultdict
 from collections.abc import Callable
+from contextlib import AbstractContextManager
 from functools import partial
 from pathlib import Path
 
@@ -85,11 +86,14 @@ def split_run(
     return run
 
 
-def whole_run(step: Callable[[], object]) -> Run:
+def whole_run(step: Callable[[], object], loop: Callable[[], AbstractContextManager]) -> Run:
+    """Steps run as the trainer's inner loops run them: one ``loop()`` around consecutive steps."""
+
     def run(steps: int) -> dict[str, float]:
         clock = time.perf_counter()
-        for _ in range(steps):
-            step()
+        with loop():
+            for _ in range(steps):
+                step()
         return {"step": time.perf_counter() - clock}
 
     return run
@@ -108,7 +112,7 @@ def loop_runs(
         module, optimizer = make()
         if variant == "compiled_step":
             step = OptimiserStep(module, optimizer, loss, clip_norm, compiled=True)
-            runs[variant] = whole_run(lambda step=step: step(*batch, **kwargs))
+            runs[variant] = whole_run(lambda step=step: step(*batch, **kwargs), step.loop)
         else:
             fn = torch.compile(loss, dynamic=False) if variant == "compiled_loss" else loss
             forward = partial(lambda fn, module: fn(module, *batch, **kwargs)[0], fn, module)

@@ -7,10 +7,12 @@ thousand weights a step is dozens of tiny kernels, and their dispatch costs more
 one program fuses them, backward and optimiser included (about 1.5x the steps of compiling the loss alone,
 ``benchmarks/minibatch_steps.py``).
 
-The compiled step reads and writes the module's own parameters and the optimiser's own state
-(``exp_avg``, ``exp_avg_sq``, ``step``) in place, so ``optimizer.state_dict()``, the LeRobot checkpoints
-and ``--resume`` are the same whichever way the steps ran. The learning rate is read from the
-optimiser's param groups at every step and passed as a tensor, so a decaying rate does not recompile.
+Compiled steps run on flat copies of the trained parameters and their Adam state (``exp_avg``,
+``exp_avg_sq``, ``step``), one per parameter group, taken when an inner loop (``OptimiserStep.loop``)
+starts and written back into the module's own parameters and the optimiser's own state when it ends, so
+``optimizer.state_dict()``, the LeRobot checkpoints and ``--resume`` are the same whichever way the steps
+ran. The learning rate is read from the optimiser's param groups when a loop starts and passed as a
+tensor, so a decaying rate does not recompile.
 
 Either way, a step whose loss is not finite changes nothing (weights, moments, step counts): the trainer
 can stop, naming the loss, with weights that never saw the NaN.
@@ -19,8 +21,10 @@ can stop, naming the loss, with weights that never saw the NaN.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from typing import Any
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import Any, NamedTuple
 
 import torch
 from torch import Tensor, nn
@@ -41,7 +45,7 @@ class OptimiserStep:
 
     Returns the loss and its terms. ``grad_clip_norm`` clips the gradients' total norm as
     ``clip_grad_norm_`` does (None: no clipping). ``compiled`` needs a ``torch.optim.Adam`` (or AdamW)
-    without amsgrad, and compiles on its first call.
+    without amsgrad, and compiles on its first call. An inner loop runs its steps inside ``loop()``.
     """
 
     def __init__(
@@ -60,56 +64,96 @@ class OptimiserStep:
             _check_adam(optimizer)
             self._loss_module = _BoundLoss(module, loss_fn)
             self._names = _parameter_names(module, self._params)
-            # Betas, eps and weight decay are read once; the learning rate at every step.
-            self._groups = [k for k, group in enumerate(optimizer.param_groups) for _ in group["params"]]
-            self._hyper = [{key: group[key] for key in _ADAM_HYPER} for group in optimizer.param_groups]
-            self._trained: list[int] | None = None
-            self._tensors: tuple[list[Tensor], ...] | None = None
-            self._tensors_of: dict | None = None
+            self._groups: list[_Group] | None = None
+            self._looping = False
+            self._flat: _FlatState | None = None
             self._compiled_update = torch.compile(self._update, dynamic=False, options=COMPILE_OPTIONS)
 
     def __call__(self, *batch: Any, **kwargs: Any) -> tuple[Tensor, dict[str, Tensor]]:
-        if self.compiled:
-            return self._compiled_step(batch, kwargs)
-        loss, terms = self.loss_fn(self.module, *batch, **kwargs)
-        if torch.isfinite(loss):
-            self.optimizer.zero_grad()
-            loss.backward()
-            if self.grad_clip_norm is not None:
-                torch.nn.utils.clip_grad_norm_(self._params, self.grad_clip_norm, foreach=True)
-            self.optimizer.step()
-        return loss, terms
+        if not self.compiled:
+            loss, terms = self.loss_fn(self.module, *batch, **kwargs)
+            if torch.isfinite(loss):
+                self.optimizer.zero_grad()
+                loss.backward()
+                if self.grad_clip_norm is not None:
+                    torch.nn.utils.clip_grad_norm_(self._params, self.grad_clip_norm, foreach=True)
+                self.optimizer.step()
+            return loss, terms
+        if not self._looping:
+            with self.loop():
+                return self(*batch, **kwargs)
+        if self._groups is None:
+            self._groups = self._trained_groups(batch, kwargs)
+        if self._flat is None:
+            self._flat = self._gather()
+        return self._compiled_update(*self._flat, batch, kwargs)
 
-    def _compiled_step(self, batch: tuple, kwargs: dict) -> tuple[Tensor, dict[str, Tensor]]:
-        if self._trained is None:
-            self._trained = self._reached_parameters(batch, kwargs)
-        if self._tensors is None or self._tensors_of is not self.optimizer.state:
-            self._tensors, self._tensors_of = self._gather_tensors(), self.optimizer.state
-        lrs = [torch.tensor(float(group["lr"])) for group in self.optimizer.param_groups]
-        return self._compiled_update(*self._tensors, lrs, batch, kwargs)
+    @contextmanager
+    def loop(self) -> Iterator[None]:
+        """Consecutive steps. Compiled, they share one flat copy per parameter group of the parameters and
+        their Adam state, written back into the module and the optimiser when the loop ends, however it
+        ends: a call passes four tensors per group instead of four per parameter (the call's own cost
+        grows with its inputs: about a tenth of a PPO step), and Adam updates a group in one go.
 
-    def _gather_tensors(self) -> tuple[list[Tensor], list[Tensor], list[Tensor], list[Tensor]]:
-        """The trained parameters (detached views) and their Adam state, created as ``torch.optim.Adam``
-        would at its first step if missing. Gathered again when the optimiser's state is replaced
-        (``load_state_dict``)."""
-        params, exp_avgs, exp_avg_sqs, steps = [], [], [], []
-        for i in self._trained:
-            param = self._params[i]
-            if not self.optimizer.state[param]:
-                self.optimizer.state[param] = _initial_state(param, self.optimizer.defaults)
-            state = self.optimizer.state[param]
-            params.append(param.detach())
-            exp_avgs.append(state["exp_avg"])
-            exp_avg_sqs.append(state["exp_avg_sq"])
-            steps.append(state["step"])
-        return params, exp_avgs, exp_avg_sqs, steps
+        The learning rates are read at the loop's first step. Inside the loop nothing else may read or
+        change the parameters, the optimiser's state or its learning rates.
+        """
+        if not self.compiled or self._looping:
+            yield
+            return
+        self._looping = True
+        try:
+            yield
+        finally:
+            self._looping = False
+            if self._flat is not None:
+                self._scatter(self._flat)
+                self._flat = None
 
-    def _reached_parameters(self, batch: tuple, kwargs: dict) -> list[int]:
-        """Indices of the parameters the loss reaches: autograd leaves the others without a gradient and
-        Adam skips them (no moment decay, no step count), where ``torch.func`` would give them zeros."""
+    def _trained_groups(self, batch: tuple, kwargs: dict) -> list[_Group]:
+        """The parameter groups the loss reaches, each with the parameters it reaches: autograd leaves the
+        others without a gradient and Adam skips them (no moment decay, no step count), where
+        ``torch.func`` would give them zeros."""
         loss, _ = self.loss_fn(self.module, *batch, **kwargs)
-        grads = torch.autograd.grad(loss, self._params, allow_unused=True)
-        return [i for i, grad in enumerate(grads) if grad is not None]
+        grads = iter(torch.autograd.grad(loss, self._params, allow_unused=True))
+        groups, first = [], 0
+        for k, group in enumerate(self.optimizer.param_groups):
+            reached = [i for i in range(first, first + len(group["params"])) if next(grads) is not None]
+            first += len(group["params"])
+            if reached:
+                hyper = {key: group[key] for key in _ADAM_HYPER}
+                shapes = [self._params[i].shape for i in reached]
+                groups.append(_Group(k, reached, [self._names[i] for i in reached], shapes, hyper))
+        return groups
+
+    def _gather(self) -> _FlatState:
+        """Flat copies of the trained parameters and their Adam state (created as ``torch.optim.Adam``
+        would at its first step if missing), and each group's learning rate."""
+        flat = _FlatState([], [], [], [], [])
+        for group in self._groups:
+            params = [self._params[i] for i in group.indices]
+            for param in params:
+                if not self.optimizer.state[param]:
+                    self.optimizer.state[param] = _initial_state(param, self.optimizer.defaults)
+            states = [self.optimizer.state[param] for param in params]
+            flat.params.append(torch.cat([param.detach().reshape(-1) for param in params]))
+            flat.exp_avgs.append(torch.cat([state["exp_avg"].reshape(-1) for state in states]))
+            flat.exp_avg_sqs.append(torch.cat([state["exp_avg_sq"].reshape(-1) for state in states]))
+            flat.steps.append(torch.stack([state["step"].to(torch.float32) for state in states]))
+            flat.lrs.append(torch.tensor(float(self.optimizer.param_groups[group.index]["lr"])))
+        return flat
+
+    @torch.no_grad()
+    def _scatter(self, flat: _FlatState) -> None:
+        """Write the flat copies back into the module's parameters and the optimiser's state."""
+        for k, group in enumerate(self._groups):
+            parts = zip(*(group.views(tensors[k]) for tensors in flat[:3]), flat.steps[k], strict=True)
+            for i, (param, exp_avg, exp_avg_sq, step) in zip(group.indices, parts, strict=True):
+                state = self.optimizer.state[self._params[i]]
+                self._params[i].copy_(param)
+                state["exp_avg"].copy_(exp_avg)
+                state["exp_avg_sq"].copy_(exp_avg_sq)
+                state["step"].copy_(step)
 
     def _update(
         self,
@@ -121,27 +165,61 @@ class OptimiserStep:
         batch: tuple,
         kwargs: dict,
     ) -> tuple[Tensor, dict[str, Tensor]]:
-        """The whole step on the trained parameters, written into them and their optimiser state."""
-        names = [self._names[i] for i in self._trained]
+        """The whole step on the flat copies, written into them."""
 
-        def loss(named: dict[str, Tensor]) -> tuple[Tensor, dict[str, Tensor]]:
+        def loss(flats: list[Tensor]) -> tuple[Tensor, dict[str, Tensor]]:
+            named = {}
+            for group, flat in zip(self._groups, flats, strict=True):
+                named |= dict(zip(group.names, group.views(flat), strict=True))
             return functional_call(self._loss_module, named, batch, kwargs)
 
-        grads, (value, terms) = grad_and_value(loss, has_aux=True)(dict(zip(names, params, strict=True)))
-        grads = [grads[name] for name in names]
+        grads, (value, terms) = grad_and_value(loss, has_aux=True)(params)
         if self.grad_clip_norm is not None:
-            total = torch.linalg.vector_norm(torch.stack([torch.linalg.vector_norm(g) for g in grads]))
+            norms = [
+                torch.linalg.vector_norm(part)
+                for group, grad in zip(self._groups, grads, strict=True)
+                for part in group.views(grad)
+            ]
+            total = torch.linalg.vector_norm(torch.stack(norms))
             scale = (self.grad_clip_norm / (total + 1e-6)).clamp(max=1.0)
             grads = [g * scale for g in grads]
         finite = torch.isfinite(value)
-        for i, param, grad, exp_avg, exp_avg_sq, step in zip(
-            self._trained, params, grads, exp_avgs, exp_avg_sqs, steps, strict=True
-        ):
-            group = self._groups[i]
-            new = _adam(param, grad, exp_avg, exp_avg_sq, step + 1, lrs[group], **self._hyper[group])
-            for old, updated in zip((param, exp_avg, exp_avg_sq, step), new, strict=True):
+        for k, group in enumerate(self._groups):
+            step = steps[k] + 1
+            sizes = [shape.numel() for shape in group.shapes]
+            new = _adam(params[k], grads[k], exp_avgs[k], exp_avg_sqs[k], step, sizes, lrs[k], **group.hyper)
+            for old, updated in zip((params[k], exp_avgs[k], exp_avg_sqs[k], steps[k]), new, strict=True):
                 old.copy_(torch.where(finite, updated, old))
         return value, terms
+
+
+@dataclass
+class _Group:
+    """A parameter group's trained parameters, as the flat copies lay them out."""
+
+    index: int
+    """The group's place in the optimiser's param groups."""
+    indices: list[int]
+    names: list[str]
+    shapes: list[torch.Size]
+    hyper: dict[str, Any]
+    """Adam's settings but the learning rate, read once."""
+
+    def views(self, flat: Tensor) -> list[Tensor]:
+        """A flat tensor of the group cut into its parameters' shapes."""
+        parts = flat.split([shape.numel() for shape in self.shapes])
+        return [part.view(shape) for part, shape in zip(parts, self.shapes, strict=True)]
+
+
+class _FlatState(NamedTuple):
+    """Per trained parameter group: the parameters, Adam's moments (each one flat tensor), each
+    parameter's step count and the learning rate."""
+
+    params: list[Tensor]
+    exp_avgs: list[Tensor]
+    exp_avg_sqs: list[Tensor]
+    steps: list[Tensor]
+    lrs: list[Tensor]
 
 
 class _BoundLoss(nn.Module):
@@ -161,14 +239,16 @@ def _adam(
     exp_avg: Tensor,
     exp_avg_sq: Tensor,
     step: Tensor,
+    sizes: list[int],
     lr: Tensor,
     betas: tuple[float, float],
     eps: float,
     weight_decay: float,
     decoupled_weight_decay: bool,
 ) -> tuple[Tensor, Tensor, Tensor, Tensor]:
-    """``torch.optim.Adam``'s update of one parameter, out of place: (param, exp_avg, exp_avg_sq, step),
-    for the step count after this step."""
+    """``torch.optim.Adam``'s update of the flat parameters of a group, out of place: (param, exp_avg,
+    exp_avg_sq, step). ``step`` holds each parameter's step count after this step, ``sizes`` each
+    parameter's number of elements."""
     beta1, beta2 = betas
     if weight_decay:
         if decoupled_weight_decay:
@@ -179,10 +259,14 @@ def _adam(
     exp_avg_sq = exp_avg_sq * beta2 + (1 - beta2) * grad * grad
     # 1 - beta ** step as -expm1(step log beta): in float32 the plain form is off by 1e-5 of itself for
     # beta2 = 0.999, where torch's kernels compute it in double.
-    bias_correction1 = -torch.expm1(step * math.log(beta1))
+    step_size = lr / -torch.expm1(step * math.log(beta1))
     bias_correction2_sqrt = (-torch.expm1(step * math.log(beta2))).sqrt()
-    denom = exp_avg_sq.sqrt() / bias_correction2_sqrt + eps
-    return param - (lr / bias_correction1) * exp_avg / denom, exp_avg, exp_avg_sq, step
+
+    def per_element(per_param: Tensor) -> Tensor:
+        return torch.cat([value.expand(size) for value, size in zip(per_param, sizes, strict=True)])
+
+    denom = exp_avg_sq.sqrt() / per_element(bias_correction2_sqrt) + eps
+    return param - per_element(step_size) * exp_avg / denom, exp_avg, exp_avg_sq, step
 
 
 def _initial_state(param: Tensor, defaults: dict[str, Any]) -> dict[str, Tensor]:

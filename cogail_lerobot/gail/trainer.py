@@ -268,19 +268,20 @@ def update_discriminator(
     size = min(batch_size, len(obs), len(expert))
     pairs = min(len(obs), len(expert)) // size
     logs = defaultdict(list)
-    for _ in range(epochs):
-        policy_idx = torch.randperm(len(obs), generator=generator)[: pairs * size].view(pairs, size)
-        expert_idx = torch.randperm(len(expert), generator=generator)[: pairs * size].view(pairs, size)
-        policy_batches = zip(obs[policy_idx], actions[policy_idx], strict=True)
-        expert_batch = expert[expert_idx]
-        expert_batches = zip(expert_batch.obs, expert_batch.actions, strict=True)
-        batches = zip(policy_batches, expert_batches, strict=True)
-        for (policy_obs, policy_actions), (expert_obs, expert_actions) in batches:
-            alpha = torch.rand(size, 1, generator=generator).to(policy_obs.device)
-            loss, info = step(expert_obs, expert_actions, policy_obs, policy_actions, alpha=alpha)
-            _stop_if_not_finite(loss, info, "the discriminator update")
-            for name, value in info.items():
-                logs[name].append(value)
+    with step.loop():
+        for _ in range(epochs):
+            policy_idx = torch.randperm(len(obs), generator=generator)[: pairs * size].view(pairs, size)
+            expert_idx = torch.randperm(len(expert), generator=generator)[: pairs * size].view(pairs, size)
+            policy_batches = zip(obs[policy_idx], actions[policy_idx], strict=True)
+            expert_batch = expert[expert_idx]
+            expert_batches = zip(expert_batch.obs, expert_batch.actions, strict=True)
+            batches = zip(policy_batches, expert_batches, strict=True)
+            for (policy_obs, policy_actions), (expert_obs, expert_actions) in batches:
+                alpha = torch.rand(size, 1, generator=generator).to(policy_obs.device)
+                loss, info = step(expert_obs, expert_actions, policy_obs, policy_actions, alpha=alpha)
+                _stop_if_not_finite(loss, info, "the discriminator update")
+                for name, value in info.items():
+                    logs[name].append(value)
     return {name: torch.stack(values).mean().item() for name, values in logs.items()}
 
 
@@ -360,17 +361,20 @@ def ppo_update(
     total = len(flat_adv)
     size = total // cfg.num_minibatches
     logs = defaultdict(list)
-    for _ in range(cfg.ppo_epochs):
-        # One gather per epoch; the minibatches are then contiguous slices of it.
-        perm = torch.randperm(total, generator=generator)
-        shuffled = {name: value[perm] for name, value in samples.items()}
-        expert_batches = expert[_expert_batches(cfg.num_minibatches, len(expert), cfg.batch_size, generator)]
-        for k in range(cfg.num_minibatches):
-            mb = {name: value[k * size : (k + 1) * size] for name, value in shuffled.items()}
-            loss, terms = step(mb, expert_batches[k])
-            _stop_if_not_finite(loss, terms, "the PPO update")
-            for name, value in terms.items():
-                logs[name].append(value)
+    with step.loop():
+        for _ in range(cfg.ppo_epochs):
+            # One gather per epoch; the minibatches are then contiguous slices of it.
+            perm = torch.randperm(total, generator=generator)
+            shuffled = {name: value[perm] for name, value in samples.items()}
+            expert_batches = expert[
+                _expert_batches(cfg.num_minibatches, len(expert), cfg.batch_size, generator)
+            ]
+            for k in range(cfg.num_minibatches):
+                mb = {name: value[k * size : (k + 1) * size] for name, value in shuffled.items()}
+                loss, terms = step(mb, expert_batches[k])
+                _stop_if_not_finite(loss, terms, "the PPO update")
+                for name, value in terms.items():
+                    logs[name].append(value)
     info = {name: torch.stack(values).mean().item() for name, values in logs.items()}
     info["action_std"] = policy.model.log_std.exp().mean().item()
     return info

@@ -182,6 +182,29 @@ def test_compiled_discriminator_step_matches_autograd_and_adam(tmp_path, env, di
     assert_same_steps(disc, optimizers["discriminator"], loss, None, disc_batches(STEPS))
 
 
+def test_compiled_steps_of_a_loop_are_the_steps_one_at_a_time_written_back_however_the_loop_ends(tmp_path):
+    cfg, _, disc, optimizers = setup(tmp_path, "cogail_alpha1", "env=fetch_quest")
+    loss = partial(discriminator_loss, penalty_weight=cfg.grad_penalty)
+    steps, adam = [], optimizers["discriminator"]
+    for _ in range(2):
+        twin = copy.deepcopy(disc)
+        optimizer = type(adam)(twin.parameters(), **adam.defaults)
+        steps.append(OptimiserStep(twin, optimizer, loss, compiled=True))
+    single, looped = steps
+    batches = disc_batches(STEPS)
+    for args, kwargs in batches:
+        single(*args, **kwargs)
+    with pytest.raises(RuntimeError, match="stopped"), looped.loop():
+        for args, kwargs in batches:
+            looped(*args, **kwargs)
+        raise RuntimeError("stopped")  # as the trainer stops on a NaN
+    for (name, p), q in zip(single.module.named_parameters(), looped.module.parameters(), strict=True):
+        assert torch.equal(p, q), name
+    for a, b in zip(single.optimizer.state.values(), looped.optimizer.state.values(), strict=True):
+        assert all(torch.equal(a[key], b[key]) for key in ("exp_avg", "exp_avg_sq", "step"))
+    assert looped.optimizer.state_dict()["state"][0]["step"].item() == STEPS
+
+
 def test_compiled_rollout_step_samples_the_eager_actions_log_probabilities_and_values(tmp_path):
     cfg, policy, disc, optimizers = setup(tmp_path, "cogail_alpha1", "env=fetch_quest")
     act = LoopSteps.build(cfg, policy, disc, optimizers, compiled=True).rollout
