@@ -21,6 +21,7 @@ state to it.
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections import defaultdict
 from collections.abc import Callable, Mapping
@@ -40,7 +41,7 @@ from lerobot.utils.random_utils import set_seed
 from torch import Tensor
 from tqdm.auto import tqdm
 
-from cogail_lerobot.data.expert import ExpertData, check_dataset_features, load_expert_data
+from cogail_lerobot.data.expert import ExpertData, check_dataset_features, load_expert_data, take_rows
 from cogail_lerobot.data.metadata import load_metadata
 from cogail_lerobot.data.recipes import build_if_missing, default_root, load_recipe
 from cogail_lerobot.envs.simulators import open_simulator, training_env
@@ -272,7 +273,7 @@ def update_discriminator(
         for _ in range(epochs):
             policy_idx = torch.randperm(len(obs), generator=generator)[: pairs * size].view(pairs, size)
             expert_idx = torch.randperm(len(expert), generator=generator)[: pairs * size].view(pairs, size)
-            policy_batches = zip(obs[policy_idx], actions[policy_idx], strict=True)
+            policy_batches = zip(take_rows(obs, policy_idx), take_rows(actions, policy_idx), strict=True)
             expert_batch = expert[expert_idx]
             expert_batches = zip(expert_batch.obs, expert_batch.actions, strict=True)
             batches = zip(policy_batches, expert_batches, strict=True)
@@ -358,19 +359,17 @@ def ppo_update(
     samples["returns"] = returns.reshape(-1)
     flat_adv = advantages.reshape(-1)
     samples["advantages"] = (flat_adv - flat_adv.mean()) / (flat_adv.std() + 1e-5)
-    total = len(flat_adv)
-    size = total // cfg.num_minibatches
+    count = cfg.num_minibatches
+    size = len(flat_adv) // count
     logs = defaultdict(list)
     with step.loop():
         for _ in range(cfg.ppo_epochs):
-            # One gather per epoch; the minibatches are then contiguous slices of it.
-            perm = torch.randperm(total, generator=generator)
-            shuffled = {name: value[perm] for name, value in samples.items()}
-            expert_batches = expert[
-                _expert_batches(cfg.num_minibatches, len(expert), cfg.batch_size, generator)
-            ]
-            for k in range(cfg.num_minibatches):
-                mb = {name: value[k * size : (k + 1) * size] for name, value in shuffled.items()}
+            # One gather per field and epoch, cut into the minibatches at once.
+            perm = torch.randperm(len(flat_adv), generator=generator)[: count * size].view(count, size)
+            shuffled = zip(*(take_rows(value, perm).unbind() for value in samples.values()), strict=True)
+            minibatches = [dict(zip(samples, fields, strict=True)) for fields in shuffled]
+            expert_batches = expert[_expert_batches(count, len(expert), cfg.batch_size, generator)]
+            for k, mb in enumerate(minibatches):
                 loss, terms = step(mb, expert_batches[k])
                 _stop_if_not_finite(loss, terms, "the PPO update")
                 for name, value in terms.items():
@@ -820,7 +819,7 @@ def _wandb_logger(cfg: GailTrainConfig):
 
 def _stop_if_not_finite(loss: Tensor, terms: dict[str, Tensor], phase: str) -> None:
     """Stop before a NaN or infinite loss reaches the weights, naming the terms that went bad."""
-    if not torch.isfinite(loss):
+    if not math.isfinite(loss.item()):  # a tenth of the cost of torch.isfinite, once per step
         bad = [name for name, value in terms.items() if not torch.isfinite(value).all()] or ["the total loss"]
         raise TrainingDiverged(f"{', '.join(bad)} became {loss.item()} in {phase}")
 

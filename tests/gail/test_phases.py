@@ -176,6 +176,17 @@ def test_expert_histories_equal_lerobot_windows_read_by_the_policy(make_tiny_dat
     assert expert.obs[0, :-STATE_DIM].abs().sum() == 0  # first frame: only itself, zero-padded before
 
 
+def test_expert_minibatches_are_the_rows_the_indexing_operator_picks_for_any_index():
+    gen = torch.Generator().manual_seed(0)
+    expert = ExpertData(
+        torch.rand(50, 6, generator=gen), torch.rand(50, 4, generator=gen), torch.arange(50) % 4
+    )
+    for index in (torch.randint(50, (7,), generator=gen), torch.randint(50, (3, 5), generator=gen), 4):
+        batch = expert[index]
+        for name in ("obs", "actions", "labels"):
+            assert torch.equal(getattr(batch, name), getattr(expert, name)[index]), name
+
+
 def test_expert_code_prior_draws_psis_codes_of_expert_samples():
     psi = ConcatMLP(6, (8,), 2, torch.nn.ReLU, out_activation=torch.nn.Tanh)
     obs, human = torch.rand(50, 4), torch.rand(50, 2)
