@@ -3,9 +3,9 @@
 A policy reads the K frames up to and including the current one, oldest first, with the frames that
 lie before the episode start zeroed: what LeRobot's delta indices (``observation_delta_indices``) give a
 policy's ``history_from_batch``. ``history_windows`` builds those windows, from recorded episodes (the
-trainer's expert samples, ψ's codes of demonstrations) and from the last K frames that the online
-buffers keep (``StateHistory`` of the batched simulators, the policy's own history in
-``select_action``), in numpy or torch alike.
+trainer's expert samples, ψ's codes of demonstrations) and from the last K frames the policy's own
+history keeps in ``select_action``, in numpy or torch alike. The batched simulators' ``StateHistory``
+rolls the same windows along one frame a step (tested against ``history_windows``).
 """
 
 from __future__ import annotations
@@ -46,45 +46,31 @@ def _torch_arange(like):
 
 class StateHistory:
     """The K-frame histories of N batched episodes, newest frame last: (N, K*S), zero before each
-    episode's start. It keeps the last K frames and how far each episode has got, and builds the
-    windows with ``history_windows``."""
+    episode's start. Each frame shifts the windows by one frame in place, a restarted episode's older
+    frames zeroed: at every step of a rollout, about a tenth of building them anew."""
 
     def __init__(self, num_envs: int, history: int, state_dim: int):
         self.state_dim, self.history = state_dim, history
-        self._frames = np.zeros((num_envs, history, state_dim), dtype=np.float32)
-        self._age = np.zeros(num_envs, dtype=np.int64)
-        """(N,) frames each episode has had before its newest one, counted up to K - 1 (enough to pad)."""
-        self._back = np.arange(history - 1, -1, -1)
-        self._rows = np.arange(num_envs) * history + history - 1
         self.buffer = np.zeros((num_envs, history * state_dim), dtype=np.float32)
         """(N, K*S) the windows (a live buffer, rewritten in place at every frame: copy to keep)."""
 
     def reset(self, states: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
         """Start the history of all episodes (or the masked ones) from their first state."""
         rows = slice(None) if mask is None else mask
-        self._frames[rows, -1] = states[rows]
-        self._age[rows] = 0
-        return self._window()
+        self.buffer[rows] = 0
+        self.buffer[rows, -self.state_dim :] = states[rows]
+        return self.buffer
 
     def push(self, states: np.ndarray, new_episode: np.ndarray | None = None) -> np.ndarray:
         """Append one frame; rows where ``new_episode`` is True restart from ``states``."""
-        self._frames[:, :-1] = self._frames[:, 1:]
-        self._frames[:, -1] = states
-        np.minimum(self._age + 1, self.history - 1, out=self._age)
+        d = self.state_dim
+        self.buffer[:, :-d] = self.buffer[:, d:]
+        self.buffer[:, -d:] = states
         if new_episode is not None:
-            self._age[new_episode] = 0
-        return self._window()
+            self.buffer[new_episode, :-d] = 0
+        return self.buffer
 
     def restore(self, buffer: np.ndarray) -> None:
-        """Continue from windows saved off ``buffer``: their zeros before an episode start are kept as
+        """Continue from windows saved off ``buffer``; their zeros before an episode start roll on as
         frames, which gives the same windows from here on."""
-        self._frames[...] = buffer.reshape(self._frames.shape)
-        self._age[:] = self.history - 1
-        self._window()
-
-    def _window(self) -> np.ndarray:
-        frame_index = (self._age[:, None] - self._back).reshape(-1)
-        flat = self._frames.reshape(-1, self.state_dim)
-        windows, _ = history_windows(flat, self.history, frame_index, self._rows)
-        self.buffer[...] = windows.reshape(self.buffer.shape)
-        return self.buffer
+        self.buffer[...] = buffer
