@@ -12,12 +12,17 @@ import time
 import numpy as np
 
 from cogail_lerobot.envs.fetch_quest.reference import ReferenceFetchQuest
-from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim, StateHistory
+from cogail_lerobot.envs.fetch_quest.simulator import FetchQuestSim
+from cogail_lerobot.envs.history import StateHistory
+
+HISTORY = 10
+"""Frames of history the policies read (K)."""
 
 
 def simulator_rate(num_envs: int, seconds: float, with_history: bool, rng: np.random.Generator) -> float:
     sim = FetchQuestSim(num_envs)
-    history = StateHistory(num_envs)
+    history = StateHistory(num_envs, HISTORY, sim.states().shape[1])
+    history.reset(sim.states())
     actions = rng.uniform(-1, 1, (64, num_envs, 4)).astype(np.float32)
     steps, start = 0, time.perf_counter()
     while time.perf_counter() - start < seconds:
