@@ -137,6 +137,7 @@ def test_a_switch_event_of_the_other_env_is_refused(handover_tiny_root, tmp_path
     assert "first_door is fetch_quest's" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_handover_self_play_runs_one_worker_per_core_at_a_time(monkeypatch):
     torch.manual_seed(0)
     config = CogailConfig(device="cpu")
@@ -150,15 +151,15 @@ def test_handover_self_play_runs_one_worker_per_core_at_a_time(monkeypatch):
         return open_simulator(env, env_cfg, num_envs, *args)
 
     monkeypatch.setattr(interactive, "open_simulator", counting)
-    codes = np.linspace(-0.9, 0.9, 6, dtype=np.float32).reshape(3, 2)
-    episodes = {"env": HANDOVER, "scene_seeds": np.array([5, 6, 7]), "roles": np.array([0, 1, 0])}
+    codes = np.array([[-0.5, 0.5], [0.9, -0.2]], dtype=np.float32)
+    episodes = {"env": HANDOVER, "scene_seeds": np.array([5, 6]), "roles": np.array([0, 1])}
     results = []
-    for cores in (8, 2):
+    for cores in (8, 1):
         monkeypatch.setattr("os.cpu_count", lambda cores=cores: cores)
-        results.append(play(policy, None, 3, codes, max_steps=4, record_codes=True, **episodes))
-    assert opened == [3, 2, 1]
+        results.append(play(policy, None, 2, codes, max_steps=4, record_codes=True, **episodes))
+    assert opened == [2, 1, 1]
     whole, batched = results
     for name in ("success", "lengths", "failures"):
         np.testing.assert_array_equal(getattr(batched, name), getattr(whole, name))
     np.testing.assert_allclose(batched.codes, whole.codes)
-    assert batched.codes.shape == (4, 3, 2)
+    assert batched.codes.shape == (4, 2, 2)

@@ -2,19 +2,25 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
 import pytest
 import torch
+from lerobot.configs import FeatureType, PolicyFeature
+from lerobot.utils.constants import ACTION, OBS_STATE
 
 from cogail_lerobot.data.expert import load_expert_data
 from cogail_lerobot.data.metadata import load_metadata
 from cogail_lerobot.data.writer import open_dataset
-from cogail_lerobot.evaluation import protocols
+from cogail_lerobot.envs.simulators import FETCH_QUEST
+from cogail_lerobot.evaluation import interactive, protocols
 from cogail_lerobot.evaluation.codes import load_demo_frames
 from cogail_lerobot.evaluation.interactive import FAILURE_CAUSES, play
 from cogail_lerobot.evaluation.partners import BcHuman, check_unused_seeds, fit_bc_humans, partner_seeds
+from cogail_lerobot.policies import CogailConfig
+from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
 
 
 def _heldout_by_strategy(root) -> dict[int, list[int]]:
@@ -166,3 +172,29 @@ def test_partner_protocol_needs_either_checkpoints_or_the_scripted_robot(
     argv = ["partner", *flags, f"--dataset.root={scripted_root}", "--output_dir", str(tmp_path / "eval")]
     assert protocols.main(argv) == 2
     assert message in capsys.readouterr().err
+
+
+def test_self_play_in_worker_processes_is_played_in_batches_of_the_cores(monkeypatch):
+    # Fetch-Quest's simulator dressed as one with a worker process per episode (the handover's): the
+    # batches must add up to the episodes played at once, diamonds and codes included.
+    torch.manual_seed(0)
+    config = CogailConfig(device="cpu", z_seed=3)
+    config.input_features = {OBS_STATE: PolicyFeature(type=FeatureType.STATE, shape=(FETCH_QUEST.state_dim,))}
+    config.output_features = {ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(FETCH_QUEST.action_dim,))}
+    policy = CogailPolicy(config)
+    per_worker = dataclasses.replace(FETCH_QUEST, workers_per_episode=True)
+    opened, open_simulator = [], interactive.open_simulator
+
+    def counting(env, env_cfg, num_envs, *args):
+        opened.append(num_envs)
+        return open_simulator(env, env_cfg, num_envs, *args)
+
+    monkeypatch.setattr(interactive, "open_simulator", counting)
+    monkeypatch.setattr("os.cpu_count", lambda: 2)
+    codes = np.random.default_rng(0).uniform(-1, 1, (5, 2)).astype(np.float32)
+    whole = play(policy, None, 5, codes, max_steps=40, record_codes=True)
+    batched = play(policy, None, 5, codes, max_steps=40, record_codes=True, env=per_worker)
+    assert opened == [5, 2, 2, 1]
+    for name in ("success", "lengths", "failures", "robot_diamond", "human_diamond", "first_pick"):
+        np.testing.assert_array_equal(getattr(batched, name), getattr(whole, name))
+    np.testing.assert_allclose(batched.codes, whole.codes)
