@@ -70,8 +70,9 @@ class GailTrainConfig(TrainPipelineConfig):
             the policy's ``bc_code`` names) before the first update. 0 skips it: a run warm-started
             (``--policy.path``) from a GAIL checkpoint keeps that checkpoint's z-conditioned behaviour,
             which random-z cloning washes out (a self-play success of 0.99 fell to 0 after 30 epochs).
-        bc_patience: Epochs without a lower held-out loss after which behaviour cloning stops, keeping the
-            weights of its best epoch (``bc_epochs`` is then the cap); the held-out slice is
+        bc_patience: Epochs without a lower held-out cloning loss (the ``bc_loss`` term alone, not alpha-1's
+            classifier or L_a) after which behaviour cloning stops, keeping the weights of its best epoch
+            (``bc_epochs`` is then the cap); the held-out slice is
             ``bc_val_fraction`` of the train episodes, kept out of cloning (GAIL still reads them). 0 (the
             default, the original's) clones on all train episodes for exactly ``bc_epochs``.
         bc_val_fraction: Share of the train episodes held out to stop cloning early (at least one).

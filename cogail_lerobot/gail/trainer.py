@@ -117,9 +117,10 @@ def bc_warm_start(
     is trained by nothing else, or the cloning with ψ's codes of ``bc_code="psi"``, whose codes only mean
     a strategy when L_a and alpha-1's classifier shape ψ at the same time.
 
-    With ``validation`` samples and ``patience`` > 0, cloning stops once the loss on ``validation`` has
-    not improved for ``patience`` epochs (``epochs`` is then a cap), and the policy is left with the
-    weights of its best epoch: a clone's closed-loop behaviour degrades as it overfits the train demos.
+    With ``validation`` samples and ``patience`` > 0, cloning stops once the cloning term (``bc_loss``)
+    on ``validation`` has not improved for ``patience`` epochs (``epochs`` is then a cap), and the policy
+    is left with the weights of its best epoch: a clone's closed-loop behaviour degrades as it overfits
+    the train demos. (A type without a cloning term is judged on its whole offline loss.)
     """
     original = policy.config.uses_gail and policy.config.bc_code == "prior"
 
@@ -127,6 +128,14 @@ def bc_warm_start(
         if original:
             return warm_start_loss(policy, batch.obs, batch.actions, codes)
         return policy.offline_losses(batch.obs, batch.actions, batch.labels, codes)[0]
+
+    def cloning_loss_of(batch: ExpertData, codes: torch.Generator) -> float:
+        # What stops cloning is how well the mean plays the held-out actions: alpha-1's classifier and
+        # L_a share the objective, and a classifier that starts to overfit must not stop the clone.
+        if original:
+            return warm_start_loss(policy, batch.obs, batch.actions, codes).item()
+        _, info = policy.offline_losses(batch.obs, batch.actions, batch.labels, codes)
+        return info.get("bc_loss", info["loss"])
 
     early_stopping = validation is not None and patience > 0
     result = CloningResult(epochs=0, train_loss=float("nan"))
@@ -145,7 +154,7 @@ def bc_warm_start(
             continue
         with torch.no_grad():
             # The same codes every epoch, so that epochs are compared on the same draws.
-            val_loss = loss_of(validation, torch.Generator().manual_seed(0)).item()
+            val_loss = cloning_loss_of(validation, torch.Generator().manual_seed(0))
         if result.best_val_loss is None or val_loss < result.best_val_loss:
             result.best_val_loss, result.best_epoch = val_loss, epoch
             best_state = {k: v.detach().clone() for k, v in policy.state_dict().items()}
@@ -585,8 +594,8 @@ def _clone(cfg, dataset, train, expert, policy, optimizer, generator) -> None:
         logger.info("Behaviour cloning: %d epochs, final loss %.4f", result.epochs, result.train_loss)
     else:
         logger.info(
-            "Behaviour cloning: stopped after %d epochs (cap %d, patience %d); kept epoch %d, held-out loss "
-            "%.4f on %d samples; last epoch's train loss %.4f",
+            "Behaviour cloning: stopped after %d epochs (cap %d, patience %d); kept epoch %d, held-out "
+            "cloning loss %.4f on %d samples; last epoch's train loss %.4f",
             result.epochs,
             cfg.bc_epochs,
             cfg.bc_patience,

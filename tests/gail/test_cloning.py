@@ -57,3 +57,26 @@ def test_the_held_out_slice_is_spread_over_the_train_episodes():
     assert split_for_cloning([3, 4], 0.1) == ([4], [3])
     with pytest.raises(ValueError, match="holds out all 1 train episodes"):
         split_for_cloning([3], 0.5)
+
+
+def test_alpha1_cloning_is_stopped_by_its_cloning_term_not_its_classifier():
+    from cogail_lerobot.policies.cogail_alpha1.configuration_cogail_alpha1 import CogailAlpha1Config
+    from cogail_lerobot.policies.cogail_alpha1.modeling_cogail_alpha1 import CogailAlpha1Policy
+
+    torch.manual_seed(0)
+    config = CogailAlpha1Config(device="cpu", bc_code="psi", actor_hidden=(64, 64))
+    config.input_features = {OBS_STATE: PolicyFeature(type=FeatureType.STATE, shape=(10,))}
+    config.output_features = {ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(4,))}
+    policy = CogailAlpha1Policy(config)
+    gen = torch.Generator().manual_seed(3)
+    train, validation = _noise(64, 1), _noise(64, 2)
+    train.labels, validation.labels = (torch.randint(0, 4, (64,), generator=gen) for _ in range(2))
+    optimizer = torch.optim.Adam(policy.parameters(), lr=3e-3)
+    result = bc_warm_start(policy, optimizer, train, 60, 16, torch.Generator().manual_seed(0), validation, 3)
+    with torch.no_grad():
+        total, terms = policy.offline_losses(
+            validation.obs, validation.actions, validation.labels, torch.Generator().manual_seed(0)
+        )
+    # The kept epoch is the best one by the held-out cloning MSE; the whole objective is larger.
+    assert terms["bc_loss"] == pytest.approx(result.best_val_loss)
+    assert total.item() > result.best_val_loss + 0.1
