@@ -47,3 +47,13 @@ def test_a_missing_resource_is_named_in_the_error():
         resource("policies", "no_such_preset.yaml")
     with pytest.raises(FileNotFoundError, match="'configs'.*ships policies, datasets_cfg, eval, pretrained"):
         resource("configs")
+
+
+@pytest.mark.parametrize("policy_type", ["cogail_bc", "cogail_alpha1"])
+def test_the_shipped_handover_robots_load_with_their_data_statistics(policy_type):
+    from cogail_lerobot.policies.loading import load_policy
+
+    policy = load_policy(resource("pretrained", "handover", policy_type))
+    assert policy.config.type == policy_type
+    assert policy.config.state_norm_from_data and policy.config.bc_norm_from_data
+    policy.model.check_data_stats()  # the standardisations' statistics came with the weights
