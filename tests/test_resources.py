@@ -49,7 +49,7 @@ def test_a_missing_resource_is_named_in_the_error():
         resource("configs")
 
 
-@pytest.mark.parametrize("policy_type", ["cogail_bc", "cogail_alpha1"])
+@pytest.mark.parametrize("policy_type", ["cogail_bc", "cogail", "cogail_alpha1"])
 def test_the_shipped_handover_robots_load_with_their_data_statistics(policy_type):
     from cogail_lerobot.policies.loading import load_policy
 
