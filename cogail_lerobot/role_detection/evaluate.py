@@ -23,9 +23,13 @@ from pathlib import Path
 import numpy as np
 import torch
 from lerobot.configs import PreTrainedConfig
+from lerobot.envs.configs import EnvConfig
 
 from cogail_lerobot.data.metadata import load_metadata, load_split
 from cogail_lerobot.data.writer import open_dataset
+from cogail_lerobot.envs.simulators import FETCH_QUEST, TrainingEnv
+from cogail_lerobot.evaluation.harness import eval_env_config
+from cogail_lerobot.evaluation.interactive import MAX_STEPS
 from cogail_lerobot.evaluation.replay import ReplayDemos, ReplayResult, load_replay_demos, replay_with
 from cogail_lerobot.policies.cogail_role_switch.configuration_cogail_role_switch import CogailRoleSwitchConfig
 from cogail_lerobot.policies.cogail_role_switch.modeling_cogail_role_switch import CogailRoleSwitchPolicy
@@ -35,7 +39,7 @@ from cogail_lerobot.rollouts.engine import Step
 from cogail_lerobot.rollouts.seats import PolicySeat
 
 PARTNERS = ("replay", "scripted")
-"""Who plays the human: the held-out demos replayed open-loop, or the scripted human (Fetch-Quest)."""
+"""Who plays the human: the held-out demos replayed open-loop, or the env's scripted human."""
 
 
 @dataclass(frozen=True)
@@ -146,24 +150,32 @@ def play_role_switch(
     roles: np.ndarray,
     noise_seeds: np.ndarray,
     told_roles: np.ndarray | None = None,
+    env: TrainingEnv = FETCH_QUEST,
+    env_config: EnvConfig | None = None,
 ) -> RoleSwitchReplay:
-    """Fetch-Quest episodes of the role switch with the scripted human (``evaluation.interactive``):
-    episode i's human plays strategy ``strategies[i]`` (whose role is ``roles[i]``) with noise seed
-    ``noise_seeds[i]`` and reacts to the robot; ``told_roles`` makes the robot act in those roles."""
+    """Episodes of the role switch with the env's scripted human (``evaluation.interactive``): episode
+    i's human plays strategy ``strategies[i]`` in role ``roles[i]`` with noise seed ``noise_seeds[i]``
+    and reacts to the robot; ``told_roles`` makes the robot act in those roles. In the handover, whose
+    role is the scene's (who holds the hammer), episode i starts from the scene its noise seed draws in
+    role ``roles[i]``, as in ``cogail eval partner``; ``env_config`` is the dataset's env settings."""
     from cogail_lerobot.evaluation.interactive import play
     from cogail_lerobot.evaluation.partners import ScriptedPartner
 
     n = len(strategies)
     trace = ActingRoles()
+    scenes = {} if env.strategy_sets_role else {"scene_seeds": noise_seeds, "roles": roles}
     was_training = policy.training
     policy.eval()
     try:
         played = play(
             PolicySeat(policy, told_roles=told_roles),
-            ScriptedPartner(strategies, noise_seeds),
+            ScriptedPartner(strategies, noise_seeds, env),
             n,
             strategies=strategies,
             recorders=[trace],
+            env=env,
+            env_config=env_config,
+            **scenes,
         )
     finally:
         policy.train(was_training)
@@ -257,10 +269,13 @@ def _evaluate(
 
     if partner.kind == "scripted":
         strategies, roles, seeds = _scripted_episodes(demos, root, partner)
-        episode_ids = [{"strategy": int(s)} for s in strategies]
+        episode_ids = [
+            {"strategy": int(s), "noise_seed": int(seed)} for s, seed in zip(strategies, seeds, strict=True)
+        ]
+        env_config = eval_env_config(demos.env, load_metadata(root), root, MAX_STEPS)
 
         def play_robot(told: np.ndarray | None) -> RoleSwitchReplay:
-            return play_role_switch(policy, strategies, roles, seeds, told)
+            return play_role_switch(policy, strategies, roles, seeds, told, demos.env, env_config)
     else:
         episode_ids = [{"episode_index": int(e)} for e in episodes]
 
@@ -298,21 +313,24 @@ def _evaluate(
 
 def _scripted_episodes(demos: ReplayDemos, root: Path, partner: Partner):
     """(strategies, roles, noise seeds) of the scripted human's episodes: ``partner.episodes`` per
-    strategy label of the split, each strategy's role the one its split episodes show."""
-    from cogail_lerobot.envs.simulators import FETCH_QUEST
+    strategy label of the split. Where the strategy sets the role (Fetch-Quest) each strategy's role is
+    the one its split episodes show; where the role is the scene's (the handover) a strategy's episodes
+    alternate between the roles, as in ``cogail eval partner``."""
+    from cogail_lerobot.evaluation.partner import scene_roles
     from cogail_lerobot.evaluation.partners import unused_partner_seeds
 
-    if demos.env is not FETCH_QUEST:
-        raise ValueError(f"The scripted partner plays Fetch-Quest; this dataset is {demos.env.name}'s.")
     if partner.episodes < 1:
         raise ValueError(f"Need at least one episode per strategy, got {partner.episodes}.")
     labels = np.unique(demos.strategies)
+    strategies = np.repeat(labels, partner.episodes).astype(np.int64)
+    seeds = unused_partner_seeds(load_metadata(root), len(strategies), partner.seed_base)
+    if not demos.env.strategy_sets_role:
+        return strategies, scene_roles(len(strategies), partner.episodes), seeds
     role_of = {}
     for label in labels:
         shown = np.unique(demos.roles[demos.strategies == label])
         if len(shown) != 1:
             raise ValueError(f"Strategy {label} shows roles {shown.tolist()} in the split; it must show one.")
         role_of[int(label)] = int(shown[0])
-    strategies = np.repeat(labels, partner.episodes).astype(np.int64)
     roles = np.array([role_of[int(s)] for s in strategies], dtype=np.int64)
-    return strategies, roles, unused_partner_seeds(load_metadata(root), len(strategies), partner.seed_base)
+    return strategies, roles, seeds

@@ -29,7 +29,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         choices=PARTNERS,
         default="replay",
         help="who plays the human: the replayed held-out demos (default) or the scripted human, which "
-        "reacts to the robot (Fetch-Quest)",
+        "reacts to the robot",
     )
     parser.add_argument(
         "--episodes", type=int, default=20, help="scripted partner: episodes per strategy (default 20)"

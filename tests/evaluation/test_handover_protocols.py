@@ -163,3 +163,72 @@ def test_handover_self_play_runs_one_worker_per_core_at_a_time(monkeypatch):
         np.testing.assert_array_equal(getattr(batched, name), getattr(whole, name))
     np.testing.assert_allclose(batched.codes, whole.codes)
     assert batched.codes.shape == (4, 2, 2)
+
+
+def _handover_role_switch(seed: int = 0):
+    """An untrained role switch over two untrained handover co-policies (the protocol only needs players)."""
+    from lerobot.utils.constants import ACTION, OBS_STATE
+
+    from cogail_lerobot.policies import CogailAlpha1Config, CogailRoleDetectorConfig
+    from cogail_lerobot.policies.cogail_alpha1.modeling_cogail_alpha1 import CogailAlpha1Policy
+    from cogail_lerobot.policies.cogail_role_detector.modeling_cogail_role_detector import (
+        CogailRoleDetectorPolicy,
+    )
+    from cogail_lerobot.policies.cogail_role_switch.modeling_cogail_role_switch import CogailRoleSwitchPolicy
+
+    features = {
+        "input_features": {OBS_STATE: PolicyFeature(type=FeatureType.STATE, shape=(STATE_DIM,))},
+        "output_features": {ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(ACTION_DIM,))},
+    }
+    torch.manual_seed(seed)
+    stats = {
+        key: {"mean": np.zeros(feature.shape, np.float32), "std": np.ones(feature.shape, np.float32)}
+        for key, feature in {**features["input_features"], **features["output_features"]}.items()
+    }
+    detector_config = CogailRoleDetectorConfig(device="cpu", **features)
+    detector = CogailRoleDetectorPolicy(detector_config, dataset_stats=stats)
+    roles = [CogailAlpha1Policy(CogailAlpha1Config(device="cpu", z_seed=0, **features)) for _ in range(2)]
+    return CogailRoleSwitchPolicy.assemble(detector, roles)
+
+
+def test_the_role_switch_with_the_scripted_handover_human_plays_each_scene_in_its_role(demos, monkeypatch):
+    from cogail_lerobot.role_detection.evaluate import play_role_switch
+
+    joints = []
+    run_episodes = interactive.run_episodes
+
+    def recording(*args, recorders=(), **kwargs):
+        joints.append([])
+
+        class Joint:
+            def record(self, step) -> None:
+                joints[-1].append(step.joint.copy())
+
+        return run_episodes(*args, recorders=[*recorders, Joint()], **kwargs)
+
+    monkeypatch.setattr(interactive, "run_episodes", recording)
+    policy = _handover_role_switch()
+    config = interactive.EnvConfig.get_choice_class(HANDOVER.env_type)(episode_length=8)
+    strategies, seeds, roles = np.array([3, 3]), np.array([10**9, 10**9 + 1]), np.array([0, 1])
+    for role in (0, 1):
+        human = ScriptedPartner(strategies, seeds, HANDOVER)
+        scenes = {"env": HANDOVER, "scene_seeds": seeds, "roles": roles, "env_config": config}
+        reference = play(policy.role_policies[role], human, 2, **scenes)
+        told = play_role_switch(policy, strategies, roles, seeds, np.full(2, role), HANDOVER, config)
+        # Told a role, the switch plays exactly as that role's policy: same scenes, same joint actions.
+        np.testing.assert_allclose(np.stack(joints[-1]), np.stack(joints[-2]), atol=1e-6)
+        assert told.result.lengths.tolist() == reference.lengths.tolist() == [8, 8]
+        assert (told.acting_roles == role).all() and told.result.roles.tolist() == [0, 1]
+    # The two role policies differ, so the robot's half of the two told runs does too.
+    robot_half = [np.stack(joints[i])[:, :, ACTION_DIM // 2 :] for i in (0, 2)]
+    assert not np.allclose(*robot_half)
+    switch = play_role_switch(policy, strategies, roles, seeds, None, HANDOVER, config)
+    assert set(np.unique(switch.acting_roles)) <= {0, 1}
+
+
+def test_the_role_switch_scripted_episodes_alternate_roles_in_the_handover(demos, handover_tiny_root):
+    from cogail_lerobot.role_detection.evaluate import Partner, _scripted_episodes
+
+    strategies, roles, seeds = _scripted_episodes(demos, handover_tiny_root, Partner("scripted", 4, None))
+    assert strategies.tolist() == [3] * 4 and roles.tolist() == [0, 1, 0, 1]
+    assert len(set(seeds.tolist())) == 4
