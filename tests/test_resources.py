@@ -7,6 +7,8 @@ import tomllib
 from pathlib import Path
 
 import pytest
+import torch
+from safetensors.torch import load_file
 
 from cogail_lerobot.data.recipes import RECIPES_DIR
 from cogail_lerobot.demo import SHIPPED_CHECKPOINT
@@ -57,3 +59,20 @@ def test_the_shipped_handover_robots_load_with_their_data_statistics(policy_type
     assert policy.config.type == policy_type
     assert policy.config.state_norm_from_data and policy.config.bc_norm_from_data
     policy.model.check_data_stats()  # the standardisations' statistics came with the weights
+
+
+def test_the_shipped_handover_role_switch_loads_its_detector_and_both_role_policies():
+    from cogail_lerobot.policies.cogail_role_switch.modeling_cogail_role_switch import CogailRoleSwitchPolicy
+
+    policy = CogailRoleSwitchPolicy.from_pretrained(resource("pretrained", "handover", "cogail_role_switch"))
+    assert len(policy.role_policies) == 2 and policy.detector.config.human_action_dim == 7
+    for role_policy in policy.role_policies:
+        assert role_policy.config.type == "cogail_alpha1"
+        role_policy.model.check_data_stats()
+    # The receiving policy is the fine-tuned one, the giving one the shipped alpha-1 robot itself.
+    shipped = load_file(resource("pretrained", "handover", "cogail_alpha1", "model.safetensors"))
+    giving = policy.role_policies[1].state_dict()
+    receiving = policy.role_policies[0].state_dict()
+    assert set(giving) == set(receiving) == set(shipped)
+    assert all(torch.equal(giving[k], v) for k, v in shipped.items())
+    assert not all(torch.equal(receiving[k], v) for k, v in shipped.items())
