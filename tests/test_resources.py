@@ -76,3 +76,19 @@ def test_the_shipped_handover_role_switch_loads_its_detector_and_both_role_polic
     assert set(giving) == set(receiving) == set(shipped)
     assert all(torch.equal(giving[k], v) for k, v in shipped.items())
     assert not all(torch.equal(receiving[k], v) for k, v in shipped.items())
+
+
+def test_the_shipped_fetch_quest_cogail_robot_wins_beside_the_scripted_human_in_every_strategy():
+    import numpy as np
+
+    from cogail_lerobot.evaluation.interactive import play
+    from cogail_lerobot.evaluation.partners import ScriptedPartner, partner_seeds
+    from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
+
+    policy = CogailPolicy.from_pretrained(resource("pretrained", "fetch_quest", "cogail"))
+    assert policy.config.type == "cogail" and policy.config.unstick_noise == 5.0
+    strategies = np.repeat(np.arange(4), 2)
+    result = play(policy, ScriptedPartner(strategies, partner_seeds(0, len(strategies))), len(strategies))
+    # Its card: 93.3% over 120 such episodes, 86.7-100% per strategy; each strategy is won here.
+    assert result.success.sum() >= 7
+    assert all(result.success[strategies == s].any() for s in range(4))
