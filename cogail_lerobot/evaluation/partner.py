@@ -45,6 +45,7 @@ from cogail_lerobot.evaluation.partners import (
     fit_bc_humans,
     make_partner,
     partner_seeds,
+    scene_roles,
 )
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
 from cogail_lerobot.rollouts.seats import ScriptedRobotSeat
@@ -185,12 +186,6 @@ def strategy_role(strategy: int, episodes: Sequence[int], records: Mapping[int, 
     """The role of a strategy label: the most common role among its episodes, else the demonstrator's."""
     roles = [records[e].role for e in episodes if records[e].strategy == strategy]
     return int(np.bincount(roles).argmax()) if roles else strategy % 2
-
-
-def scene_roles(count: int, episodes: int) -> np.ndarray:
-    """(count,) roles of ``count`` episodes in blocks of ``episodes`` (one strategy or pair each), where
-    the role is the scene's: each block alternates 0, 1, 0, ..."""
-    return np.tile(np.arange(episodes) % 2, count // episodes).astype(np.int64)
 
 
 def play_all(

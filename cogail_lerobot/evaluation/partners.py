@@ -39,6 +39,12 @@ PARTNER_SEED_BASE = 1_000_000_000
 small seeds (recipe seed s uses [s * MAX_SPLITS * SEED_BLOCK, (s + 1) * MAX_SPLITS * SEED_BLOCK))."""
 
 
+def scene_roles(count: int, episodes: int) -> np.ndarray:
+    """(count,) roles of ``count`` episodes in blocks of ``episodes`` (one strategy or pair each), where
+    the role is the scene's: each block alternates 0, 1, 0, ..."""
+    return np.tile(np.arange(episodes) % 2, count // episodes).astype(np.int64)
+
+
 def partner_seeds(eval_seed: int, count: int, base: int = PARTNER_SEED_BASE) -> np.ndarray:
     """Noise seeds of the ``count`` partner episodes of one evaluation seed (a block of its own)."""
     start = base + eval_seed * SEED_BLOCK

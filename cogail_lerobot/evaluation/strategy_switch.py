@@ -39,13 +39,14 @@ from cogail_lerobot.evaluation import harness
 from cogail_lerobot.evaluation.codes import demo_codes, load_demo_frames
 from cogail_lerobot.evaluation.interactive import HUMAN, ROBOT, InteractiveResult, play
 from cogail_lerobot.evaluation.metrics import seed_summary, success_summary
-from cogail_lerobot.evaluation.partner import (
-    add_partner_arguments,
-    dataset_info,
-    prepare_bc_humans,
+from cogail_lerobot.evaluation.partner import add_partner_arguments, dataset_info, prepare_bc_humans
+from cogail_lerobot.evaluation.partners import (
+    PARTNER_KINDS,
+    check_unused_seeds,
+    make_partner,
+    partner_seeds,
     scene_roles,
 )
-from cogail_lerobot.evaluation.partners import PARTNER_KINDS, check_unused_seeds, make_partner, partner_seeds
 from cogail_lerobot.rollouts.seats import ScriptedRobotSeat
 
 PROTOCOL = "strategy-switch"

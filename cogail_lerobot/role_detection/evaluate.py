@@ -316,8 +316,7 @@ def _scripted_episodes(demos: ReplayDemos, root: Path, partner: Partner):
     strategy label of the split. Where the strategy sets the role (Fetch-Quest) each strategy's role is
     the one its split episodes show; where the role is the scene's (the handover) a strategy's episodes
     alternate between the roles, as in ``cogail eval partner``."""
-    from cogail_lerobot.evaluation.partner import scene_roles
-    from cogail_lerobot.evaluation.partners import unused_partner_seeds
+    from cogail_lerobot.evaluation.partners import scene_roles, unused_partner_seeds
 
     if partner.episodes < 1:
         raise ValueError(f"Need at least one episode per strategy, got {partner.episodes}.")
