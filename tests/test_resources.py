@@ -6,13 +6,18 @@ import os
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 from safetensors.torch import load_file
 
 from cogail_lerobot.data.recipes import RECIPES_DIR
 from cogail_lerobot.demo import SHIPPED_CHECKPOINT
+from cogail_lerobot.evaluation.interactive import play
+from cogail_lerobot.evaluation.partners import ScriptedPartner, partner_seeds
 from cogail_lerobot.gail.presets import POLICY_PRESETS_DIR
+from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
+from cogail_lerobot.policies.cogail_role_switch.modeling_cogail_role_switch import CogailRoleSwitchPolicy
 from cogail_lerobot.reproduce.recipes import EXPERIMENTS_DIR
 from cogail_lerobot.resources import FOLDERS, resource
 
@@ -62,8 +67,6 @@ def test_the_shipped_handover_robots_load_with_their_data_statistics(policy_type
 
 
 def test_the_shipped_handover_role_switch_loads_its_detector_and_both_role_policies():
-    from cogail_lerobot.policies.cogail_role_switch.modeling_cogail_role_switch import CogailRoleSwitchPolicy
-
     policy = CogailRoleSwitchPolicy.from_pretrained(resource("pretrained", "handover", "cogail_role_switch"))
     assert len(policy.role_policies) == 2 and policy.detector.config.human_action_dim == 7
     for role_policy in policy.role_policies:
@@ -79,12 +82,6 @@ def test_the_shipped_handover_role_switch_loads_its_detector_and_both_role_polic
 
 
 def test_the_shipped_fetch_quest_cogail_robot_wins_beside_the_scripted_human_in_every_strategy():
-    import numpy as np
-
-    from cogail_lerobot.evaluation.interactive import play
-    from cogail_lerobot.evaluation.partners import ScriptedPartner, partner_seeds
-    from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
-
     policy = CogailPolicy.from_pretrained(resource("pretrained", "fetch_quest", "cogail"))
     assert policy.config.type == "cogail" and policy.config.unstick_noise == 5.0
     strategies = np.repeat(np.arange(4), 2)

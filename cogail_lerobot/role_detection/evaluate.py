@@ -29,7 +29,8 @@ from cogail_lerobot.data.metadata import load_metadata, load_split
 from cogail_lerobot.data.writer import open_dataset
 from cogail_lerobot.envs.simulators import FETCH_QUEST, TrainingEnv
 from cogail_lerobot.evaluation.harness import eval_env_config
-from cogail_lerobot.evaluation.interactive import MAX_STEPS
+from cogail_lerobot.evaluation.interactive import MAX_STEPS, play
+from cogail_lerobot.evaluation.partners import ScriptedPartner, scene_roles, unused_partner_seeds
 from cogail_lerobot.evaluation.replay import ReplayDemos, ReplayResult, load_replay_demos, replay_with
 from cogail_lerobot.policies.cogail_role_switch.configuration_cogail_role_switch import CogailRoleSwitchConfig
 from cogail_lerobot.policies.cogail_role_switch.modeling_cogail_role_switch import CogailRoleSwitchPolicy
@@ -158,9 +159,6 @@ def play_role_switch(
     and reacts to the robot; ``told_roles`` makes the robot act in those roles. In the handover, whose
     role is the scene's (who holds the hammer), episode i starts from the scene its noise seed draws in
     role ``roles[i]``, as in ``cogail eval partner``; ``env_config`` is the dataset's env settings."""
-    from cogail_lerobot.evaluation.interactive import play
-    from cogail_lerobot.evaluation.partners import ScriptedPartner
-
     n = len(strategies)
     trace = ActingRoles()
     scenes = {} if env.strategy_sets_role else {"scene_seeds": noise_seeds, "roles": roles}
@@ -316,8 +314,6 @@ def _scripted_episodes(demos: ReplayDemos, root: Path, partner: Partner):
     strategy label of the split. Where the strategy sets the role (Fetch-Quest) each strategy's role is
     the one its split episodes show; where the role is the scene's (the handover) a strategy's episodes
     alternate between the roles, as in ``cogail eval partner``."""
-    from cogail_lerobot.evaluation.partners import scene_roles, unused_partner_seeds
-
     if partner.episodes < 1:
         raise ValueError(f"Need at least one episode per strategy, got {partner.episodes}.")
     labels = np.unique(demos.strategies)
