@@ -105,7 +105,7 @@ class GailTrainConfig(TrainPipelineConfig):
         eval_episodes: Held-out episodes replayed at each evaluation, evenly spaced over the split so
             that every role and strategy is in it (0 = all of them).
         compile_losses: Compile each PPO and discriminator optimiser step whole (loss, gradients,
-            clipping and Adam; ``optim_step.py``) with ``torch.compile``: about 2x faster updates after
+            clipping and Adam; ``optim_step.py``) with Inductor: about 2x faster updates after
             a one-off compilation of about 30 s, which needs a C++ compiler (``$CXX`` or g++). None (the
             default) compiles for runs of at least ``COMPILE_MIN_UPDATES`` updates when a compiler is
             found; short runs (tests, ``budget=tiny``) stay eager.

@@ -1,8 +1,9 @@
 """One optimiser step of the trainer's inner loops: loss, gradients, gradient clipping and Adam.
 
 Eager, a step is autograd, ``clip_grad_norm_`` and the ``torch.optim.Adam`` the trainer built: the
-reference. Compiled, the whole step is one ``torch.compile`` program: ``torch.func`` gradients of the same
-loss over the module's parameters, the clip and Adam's update as tensor math. For networks of a few
+reference. Compiled, the whole step is one program, traced and compiled by Inductor (``loop_program.py``):
+``torch.func`` gradients of the same loss over the module's parameters, the clip and Adam's update as
+tensor math. For networks of a few
 thousand weights a step is dozens of tiny kernels, and their dispatch costs more than their arithmetic;
 one program fuses them, backward and optimiser included (about 1.5x the steps of compiling the loss alone,
 ``benchmarks/minibatch_steps.py``).
@@ -30,14 +31,12 @@ import torch
 from torch import Tensor, nn
 from torch.func import functional_call, grad_and_value
 
+from cogail_lerobot.gail.loop_program import LoopProgram
+
 LossFn = Callable[..., tuple[Tensor, dict[str, Tensor]]]
 """``loss_fn(module, *batch)``: the loss and its unweighted terms, detached."""
 
 _ADAM_HYPER = ("betas", "eps", "weight_decay", "decoupled_weight_decay")
-
-COMPILE_OPTIONS = {"cpp_wrapper": True}
-"""Inductor's C++ wrapper calls the kernels without Python in between: a PPO step is about a hundred of
-them, and the Python wrapper alone took longer than the kernels."""
 
 
 class OptimiserStep:
@@ -67,7 +66,7 @@ class OptimiserStep:
             self._groups: list[_Group] | None = None
             self._looping = False
             self._flat: _FlatState | None = None
-            self._compiled_update = torch.compile(self._update, dynamic=False, options=COMPILE_OPTIONS)
+            self._compiled_update = LoopProgram(self._update, [module], state_args=len(_FlatState._fields))
 
     def __call__(self, *batch: Any, **kwargs: Any) -> tuple[Tensor, dict[str, Tensor]]:
         if not self.compiled:
@@ -103,7 +102,8 @@ class OptimiserStep:
             return
         self._looping = True
         try:
-            yield
+            with self._compiled_update.loop():
+                yield
         finally:
             self._looping = False
             if self._flat is not None:

@@ -25,6 +25,7 @@ import math
 import time
 from collections import defaultdict
 from collections.abc import Callable, Mapping
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
@@ -54,9 +55,10 @@ from cogail_lerobot.gail.checkpoint import (
 from cogail_lerobot.gail.config import GailTrainConfig
 from cogail_lerobot.gail.curves import CURVE_FILE, MetricsLog, plot_learning_curve
 from cogail_lerobot.gail.discriminator import Discriminator, discriminator_loss
+from cogail_lerobot.gail.loop_program import LoopProgram
 from cogail_lerobot.gail.losses import strategy_classifier_loss, strategy_reconstruction_loss, warm_start_loss
 from cogail_lerobot.gail.normalizer import ReturnScaler
-from cogail_lerobot.gail.optim_step import COMPILE_OPTIONS, OptimiserStep
+from cogail_lerobot.gail.optim_step import OptimiserStep
 from cogail_lerobot.gail.rollout import EpisodeStreams, ExpertCodePrior, Rollout, StreamStep
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
 from cogail_lerobot.rollouts.engine import run_steps
@@ -188,7 +190,8 @@ def collect_rollout(
 ) -> Rollout:
     """``steps`` steps of all N streams, actions sampled from the co-policy for each episode's z.
 
-    ``act`` is ``sample_actions`` (the default) or its compiled form (``LoopSteps``).
+    ``act`` is ``sample_actions`` (the default) or its compiled form (``LoopSteps``), whose calls are one
+    loop: the policy does not change during a rollout.
     """
     device = policy.model.log_std.device
     n, obs_dim = streams.obs.shape
@@ -202,9 +205,9 @@ def collect_rollout(
         if step.truncated.any():
             truncations.append((t, np.flatnonzero(step.truncated), step.final_obs))
 
-    run_steps(
-        streams, SamplingSeat(policy, streams, rollout, generator, act or sample_actions), steps, record
-    )
+    act = act or sample_actions
+    with act.loop() if isinstance(act, LoopProgram) else nullcontext():
+        run_steps(streams, SamplingSeat(policy, streams, rollout, generator, act), steps, record)
     obs, z = torch.from_numpy(streams.obs).to(device), torch.from_numpy(streams.z).to(device)
     rollout.last_value = policy.model.critic(obs, z).squeeze(-1)
     if truncations:
@@ -401,7 +404,7 @@ def ppo_minibatch_loss(
 
 @dataclass
 class LoopSteps:
-    """One step of each of an update's inner loops, as written or compiled with ``torch.compile``: the
+    """One step of each of an update's inner loops, as written or compiled with Inductor: the
     rollout's action sampling, and the discriminator's and PPO's optimiser steps, each one program
     (``optim_step.py``).
 
@@ -424,10 +427,10 @@ class LoopSteps:
     ) -> LoopSteps:
         act = sample_actions
         if compiled:
-            logger.info("Compiling the rollout, PPO and discriminator steps with torch.compile (once, ~30 s)")
+            logger.info("Compiling the rollout, PPO and discriminator steps with Inductor (once, ~30 s)")
             # Its C++ toolchain probe warns about a missing CUDA runtime, which a CPU build never uses.
             logging.getLogger("torch.utils.cpp_extension").setLevel(logging.ERROR)
-            act = torch.compile(sample_actions, dynamic=False, options=COMPILE_OPTIONS)
+            act = LoopProgram(sample_actions, modules=[policy])
         ppo_loss = partial(ppo_minibatch_loss, cfg=cfg)
         disc_loss = partial(discriminator_loss, penalty_weight=cfg.grad_penalty)
         return cls(

@@ -62,7 +62,8 @@ class RoleSwitchReplay:
     """(T, E) role whose policy played each step; -1 once the episode has ended."""
 
     def summary(self) -> dict:
-        """Success (overall and per true role), and how the acting role tracked the true one."""
+        """Success (overall, per true role and per strategy label), and how the acting role tracked the
+        true one."""
         roles, lengths = self.result.roles, self.result.lengths
         horizon = self.acting_roles.shape[0]
         # Past an episode's end its last acting role stands, as for the detector's prefix accuracy.
@@ -71,11 +72,12 @@ class RoleSwitchReplay:
         correct = acting == roles[:, None]
         decided = decision_steps(correct)
         switches = (np.diff(acting, axis=1) != 0).sum(axis=1)
+        outcomes = self.result.to_dict()
         return {
-            "success_rate": self.result.success_rate,
-            "success_rate_by_role": {
-                str(r): float(self.result.success[roles == r].mean()) for r in np.unique(roles)
-            },
+            key: outcomes[key]
+            for key in ("success_rate", "success_rate_by_role", "success_rate_by_strategy")
+            if key in outcomes
+        } | {
             "num_episodes": len(roles),
             "mean_length": float(lengths.mean()),
             "acting_role_accuracy": float(correct.mean()),
@@ -182,7 +184,9 @@ def play_role_switch(
     acting_roles[np.arange(steps)[:, None] >= played.lengths[None]] = -1
     # The horizon stands in for a demo's length: the scripted human plays on until the step cap.
     horizon = np.full(n, steps, dtype=np.int64)
-    result = ReplayResult(played.success, played.lengths, horizon, np.asarray(roles, dtype=np.int64))
+    result = ReplayResult(
+        played.success, played.lengths, horizon, np.asarray(roles, dtype=np.int64), strategies
+    )
     return RoleSwitchReplay(result, acting_roles)
 
 

@@ -33,24 +33,31 @@ def robot_summaries(report: dict) -> dict[str, dict]:
             "success_rate": wins / n,
             "ci95": list(wilson_interval(wins, n)),
             "success_rate_by_role": summary["success_rate_by_role"],
+            "success_rate_by_strategy": summary.get("success_rate_by_strategy", {}),
         }
     return summaries
 
 
 def pooled_robots(per_policy: Sequence[dict]) -> dict[str, dict]:
     """Each robot over every checkpoint: the Wilson interval of the pooled episodes beside the
-    t-interval of the per-checkpoint rates (NaN for one checkpoint)."""
+    t-interval of the per-checkpoint rates (NaN for one checkpoint), and the success per role and per
+    strategy label over the pooled episodes (every checkpoint plays the same episodes, so the mean of
+    its rates)."""
     pooled = {}
     for name in per_policy[0]["robots"]:
-        wins = sum(p["robots"][name]["successes"] for p in per_policy)
-        n = sum(p["robots"][name]["episodes"] for p in per_policy)
+        robots = [p["robots"][name] for p in per_policy]
+        wins = sum(robot["successes"] for robot in robots)
+        n = sum(robot["episodes"] for robot in robots)
         pooled[name] = {
             "episodes": n,
             "successes": wins,
             "success_rate": wins / n,
             "ci95": list(wilson_interval(wins, n)),
-            "over_checkpoints": seed_summary([p["robots"][name]["success_rate"] for p in per_policy]),
+            "over_checkpoints": seed_summary([robot["success_rate"] for robot in robots]),
         }
+        for split in ("success_rate_by_role", "success_rate_by_strategy"):
+            groups = robots[0].get(split, {})
+            pooled[name][split] = {g: float(np.mean([robot[split][g] for robot in robots])) for g in groups}
     return pooled
 
 
@@ -81,4 +88,29 @@ def robot_table(robots: dict[str, dict]) -> list[str]:
             f"({harness.percent(robot['success_rate'])}) | {harness.interval(robot['ci95'])} | "
             f"{harness.interval(robot['over_checkpoints']['ci95'])} |"
         )
-    return [*lines, "", "All numbers (per checkpoint, per role, detector accuracy): `results.json`.", ""]
+    return [
+        *lines,
+        "",
+        *_split_table(robots),
+        "All numbers (per checkpoint, per role, per strategy, detector accuracy): `results.json`.",
+        "",
+    ]
+
+
+def _split_table(robots: dict[str, dict]) -> list[str]:
+    """Each robot's success per role and per strategy label of the episodes, where the report has them."""
+    first = next(iter(robots.values()))
+    columns = [(f"role {g}", "success_rate_by_role", g) for g in first.get("success_rate_by_role", {})]
+    columns += [
+        (f"strategy {g}", "success_rate_by_strategy", g) for g in first.get("success_rate_by_strategy", {})
+    ]
+    if not columns:
+        return []
+    lines = [
+        "| robot | " + " | ".join(title for title, _, _ in columns) + " |",
+        "| --- " * (len(columns) + 1) + "|",
+    ]
+    for name, robot in robots.items():
+        rates = " | ".join(harness.percent(robot[split][g]) for _, split, g in columns)
+        lines.append(f"| {name.replace('_', ' ')} | {rates} |")
+    return [*lines, ""]

@@ -100,6 +100,9 @@ def test_evaluate_with_the_scripted_human_reads_each_strategys_role_from_the_spl
     ]
     assert report["upper_bound"]["acting_role_accuracy"] == 1.0
     assert report["upper_bound"]["num_episodes"] == report["num_episodes"] == 2 * len(role_of)
+    for robot in ("role_switch", "upper_bound"):
+        won = {s: [e[robot] for e in report["episodes"] if e["strategy"] == s] for s in role_of}
+        assert report[robot]["success_rate_by_strategy"] == {str(s): np.mean(won[s]) for s in sorted(role_of)}
     with pytest.raises(ValueError, match="partner must be one of"):
         evaluate_role_switch(run / "pretrained_model", root, partner="bc")
 
@@ -111,10 +114,12 @@ def test_summary_tracks_the_acting_role_against_the_true_one():
         lengths=np.array([4, 4, 2]),
         demo_lengths=np.array([4, 4, 2]),
         roles=np.array([0, 1, 0]),
+        strategies=np.array([2, 3, 3]),
     )
     summary = RoleSwitchReplay(result, acting).summary()
     assert summary["success_rate"] == pytest.approx(2 / 3)
     assert summary["success_rate_by_role"] == {"0": 1.0, "1": 0.0}
+    assert summary["success_rate_by_strategy"] == {"2": 1.0, "3": 0.5}
     # Episode 0 is right from step 2, episode 1 from step 3, episode 2 from step 1 (held after its end).
     assert summary["mean_decision_step"] == pytest.approx(2.0)
     assert summary["final_role_accuracy"] == 1.0

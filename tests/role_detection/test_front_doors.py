@@ -66,7 +66,14 @@ def test_eval_role_switch_with_the_scripted_human_plays_episodes_per_strategy(tr
     results = json.loads((out / "results.json").read_text())
     assert results["config"]["partner"] == "scripted"
     assert all(robot["episodes"] == 4 * 3 for robot in results["robots"].values())
-    assert "scripted human" in (out / "report.md").read_text()
+    (checkpoint,) = results["policies"]
+    for name, robot in results["robots"].items():
+        by_strategy = checkpoint["robots"][name]["success_rate_by_strategy"]
+        assert set(by_strategy) == {"0", "1", "2", "3"}
+        assert robot["success_rate_by_strategy"] == by_strategy
+        assert sum(by_strategy.values()) * 3 == pytest.approx(robot["successes"])
+    report = (out / "report.md").read_text()
+    assert "scripted human" in report and "| robot | role 0 | role 1 | strategy 0 |" in report
 
 
 def test_eval_role_switch_refuses_a_folder_that_is_no_checkpoint(tmp_path, capsys):
