@@ -13,10 +13,13 @@ from safetensors.torch import load_file
 
 from cogail_lerobot.data.recipes import RECIPES_DIR
 from cogail_lerobot.demo import SHIPPED_CHECKPOINT
-from cogail_lerobot.evaluation.interactive import play
+from cogail_lerobot.envs.simulators import FETCH_QUEST
+from cogail_lerobot.evaluation.diversity import strategy_diversity
+from cogail_lerobot.evaluation.interactive import MAX_STEPS, play
 from cogail_lerobot.evaluation.partners import ScriptedPartner, partner_seeds
 from cogail_lerobot.gail.presets import POLICY_PRESETS_DIR
 from cogail_lerobot.policies.cogail.modeling_cogail import CogailPolicy
+from cogail_lerobot.policies.cogail_alpha1.modeling_cogail_alpha1 import CogailAlpha1Policy
 from cogail_lerobot.policies.cogail_role_switch.modeling_cogail_role_switch import CogailRoleSwitchPolicy
 from cogail_lerobot.reproduce.recipes import EXPERIMENTS_DIR
 from cogail_lerobot.resources import FOLDERS, resource
@@ -89,3 +92,17 @@ def test_the_shipped_fetch_quest_cogail_robot_wins_beside_the_scripted_human_in_
     # Its card: 93.3% over 120 such episodes, 86.7-100% per strategy; each strategy is won here.
     assert result.success.sum() >= 7
     assert all(result.success[strategies == s].any() for s in range(4))
+
+
+def test_the_shipped_diverse_fetch_quest_robot_plays_every_strategy_for_a_share_of_its_codes():
+    policy = CogailAlpha1Policy.from_pretrained(
+        resource("pretrained", "fetch_quest", "cogail_alpha1_diverse")
+    )
+    assert policy.config.unstick_noise == 5.0 and policy.config.z_seed == 0
+    # Its card: 15.6-17.2% of the 64 codes play the rarest strategy in the partner evaluations.
+    assert strategy_diversity(policy, FETCH_QUEST, MAX_STEPS)["min_share"] >= 0.15
+    strategies = np.repeat(np.arange(4), 5)
+    result = play(policy, ScriptedPartner(strategies, partner_seeds(0, len(strategies))), len(strategies))
+    # Its card: 94.2% over 120 such episodes, 86.7-100% per strategy.
+    assert result.success.sum() >= 16
+    assert all(result.success[strategies == s].sum() >= 3 for s in range(4))
