@@ -122,7 +122,7 @@ def loop_runs(
 
 def time_runs(runs: dict[str, Run], steps: int, warmup: int, rounds: int) -> dict[str, dict[str, float]]:
     """Milliseconds per step of each part of each variant: ``warmup`` untimed steps each (they hold
-    torch.compile's compilation), then ``rounds`` rounds of ``steps // rounds`` steps of every variant in
+    the compilation), then ``rounds`` rounds of ``steps // rounds`` steps of every variant in
     turn, so that a change in the machine's load hits all of them alike. Each variant's median round
     counts."""
     for run in runs.values():

@@ -3,7 +3,7 @@
 Runs ``--updates`` steady-state updates (6000 env steps each, 5 discriminator epochs, 10 PPO epochs of
 32 minibatches) after the 30-epoch BC warm start, plus updates with the warm-up's 50 discriminator
 epochs, and projects the paper's full run (1000 updates, the first 10 with 50 discriminator epochs).
-The first update of each run is timed apart: it holds the one-off costs (torch.compile's compilation,
+The first update of each run is timed apart: it holds the one-off costs (the compilation of the loop programs,
 first-call allocations), which the projection adds once.
 
 Both modes run in the same process, one after the other, so their ratio is measured on the same load:
