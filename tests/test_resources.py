@@ -84,14 +84,19 @@ def test_the_shipped_handover_role_switch_loads_its_detector_and_both_role_polic
     assert not all(torch.equal(receiving[k], v) for k, v in shipped.items())
 
 
+def scripted_wins(policy, per_strategy: int) -> np.ndarray:
+    """(4,) episodes won beside the scripted human in each strategy, ``per_strategy`` each."""
+    strategies = np.repeat(np.arange(4), per_strategy)
+    result = play(policy, ScriptedPartner(strategies, partner_seeds(0, len(strategies))), len(strategies))
+    return np.bincount(strategies[result.success], minlength=4)
+
+
 def test_the_shipped_fetch_quest_cogail_robot_wins_beside_the_scripted_human_in_every_strategy():
     policy = CogailPolicy.from_pretrained(resource("pretrained", "fetch_quest", "cogail"))
     assert policy.config.type == "cogail" and policy.config.unstick_noise == 5.0
-    strategies = np.repeat(np.arange(4), 2)
-    result = play(policy, ScriptedPartner(strategies, partner_seeds(0, len(strategies))), len(strategies))
+    wins = scripted_wins(policy, per_strategy=2)
     # Its card: 93.3% over 120 such episodes, 86.7-100% per strategy; each strategy is won here.
-    assert result.success.sum() >= 7
-    assert all(result.success[strategies == s].any() for s in range(4))
+    assert wins.sum() >= 7 and all(wins >= 1)
 
 
 def test_the_shipped_diverse_fetch_quest_robot_plays_every_strategy_for_a_share_of_its_codes():
@@ -101,8 +106,6 @@ def test_the_shipped_diverse_fetch_quest_robot_plays_every_strategy_for_a_share_
     assert policy.config.unstick_noise == 5.0 and policy.config.z_seed == 0
     # Its card: 15.6-17.2% of the 64 codes play the rarest strategy in the partner evaluations.
     assert strategy_diversity(policy, FETCH_QUEST, MAX_STEPS)["min_share"] >= 0.15
-    strategies = np.repeat(np.arange(4), 5)
-    result = play(policy, ScriptedPartner(strategies, partner_seeds(0, len(strategies))), len(strategies))
+    wins = scripted_wins(policy, per_strategy=5)
     # Its card: 94.2% over 120 such episodes, 86.7-100% per strategy.
-    assert result.success.sum() >= 16
-    assert all(result.success[strategies == s].sum() >= 3 for s in range(4))
+    assert wins.sum() >= 16 and all(wins >= 3)

@@ -3,10 +3,9 @@
 Eager, a step is autograd, ``clip_grad_norm_`` and the ``torch.optim.Adam`` the trainer built: the
 reference. Compiled, the whole step is one program, traced and compiled by Inductor (``loop_program.py``):
 ``torch.func`` gradients of the same loss over the module's parameters, the clip and Adam's update as
-tensor math. For networks of a few
-thousand weights a step is dozens of tiny kernels, and their dispatch costs more than their arithmetic;
-one program fuses them, backward and optimiser included (about 1.5x the steps of compiling the loss alone,
-``benchmarks/minibatch_steps.py``).
+tensor math. For networks of a few thousand weights a step is dozens of tiny kernels, and their dispatch
+costs more than their arithmetic; one program fuses them, backward and optimiser included (about 1.8x
+the steps of compiling the loss alone, ``benchmarks/minibatch_steps.py``).
 
 Compiled steps run on flat copies of the trained parameters and their Adam state (``exp_avg``,
 ``exp_avg_sq``, ``step``), one per parameter group, taken when an inner loop (``OptimiserStep.loop``)
