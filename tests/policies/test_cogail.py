@@ -77,6 +77,8 @@ def test_a_normalising_config_is_refused_where_raw_states_are_fed():
         ({"actor_hidden": ()}, "actor_hidden"),
         ({"unstick_noise": -1.0}, "unstick_noise"),
         ({"unstick_noise": 5.0, "history": 1}, "unstick_noise"),
+        ({"action_gain": 0.0}, "action_gain"),
+        ({"action_gain": float("nan")}, "action_gain"),
     ],
 )
 def test_config_rejects_bad_values(fields, message):
@@ -242,6 +244,26 @@ def test_unstick_noise_is_reproducible_from_the_seed_and_off_by_default(policy):
     torch.testing.assert_close(noisy, frozen_actions(5.0))
     mean = frozen_actions(0.0)
     assert not torch.allclose(noisy, mean)
+
+
+def test_action_gain_scales_the_robots_moves_only_and_not_its_gripper(policy):
+    assert CogailConfig(device="cpu").action_gain == 1.0
+    state, human = torch.rand(3, 10), torch.rand(3, 2) - 0.5
+    batch = {OBS_STATE: state, OBS_HUMAN_ACTION: human}
+
+    def played(z_mode: str, gain: float, gripper_dims: tuple[int, ...] = ()) -> torch.Tensor:
+        policy.reset()
+        policy.fix_codes(torch.zeros(3, 2))
+        policy.config.z_mode, policy.config.action_gain = z_mode, gain
+        policy.config.gripper_dims = gripper_dims
+        return policy.select_action(batch)
+
+    torch.testing.assert_close(played("infer", 1.5), 1.5 * played("infer", 1.0))
+    joint, fitted = played("prior", 1.5), played("prior", 1.0)
+    torch.testing.assert_close(joint[:, :2], fitted[:, :2])  # self-play's human half is the policy's model
+    torch.testing.assert_close(joint[:, 2:], 1.5 * fitted[:, 2:])
+    gripped, fitted = played("infer", 1.5, (3,)), played("infer", 1.0, (3,))
+    torch.testing.assert_close(gripped, fitted * torch.tensor([1.5, 1.0]))
 
 
 def test_infer_mode_without_the_human_action_names_the_key(policy):

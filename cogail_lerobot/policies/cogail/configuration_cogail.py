@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from lerobot.configs import FeatureType, NormalizationMode, PreTrainedConfig
@@ -44,6 +45,12 @@ class CogailConfig(PreTrainedConfig):
             nothing, or one into a wall) until the episode ends. ``select_action`` then adds Gaussian noise
             of this many learned standard deviations to the action it returns, until something moves. 0
             (the paper's evaluation) always returns the mean.
+        action_gain: ``select_action`` multiplies the robot's part of the mean by this (1.0, the paper's
+            evaluation, returns it as fitted). A mean fitted to demonstrators whose pace varies from
+            episode to episode (Fetch-Quest's scripted ones walk 0.3 to 0.9 cells a step) moves at their
+            average pace; above 1 it moves at a faster one's, which a partner who keeps its own timing
+            (a replayed demo) needs of the robot. It acts at evaluation only: training and the loss
+            never see it, and the gripper commands of ``gripper_dims`` keep their value.
         normalization_mapping: Identity for states and actions: Co-GAIL's states are already scaled to about
             [0, 1] and its actions are cell deltas, and the networks were tuned on those units.
         actor_hidden: Hidden sizes of the actor MLP (Tanh), input K*S + latent_dim.
@@ -92,6 +99,7 @@ class CogailConfig(PreTrainedConfig):
     z_mode: str = "prior"
     z_seed: int | None = None
     unstick_noise: float = 0.0
+    action_gain: float = 1.0
 
     normalization_mapping: dict[str, NormalizationMode] = field(
         default_factory=lambda: {
@@ -138,6 +146,10 @@ class CogailConfig(PreTrainedConfig):
             raise ValueError(
                 f"`unstick_noise` must be >= 0 and needs `history` >= 2 (it compares the last two frames); "
                 f"got unstick_noise={self.unstick_noise}, history={self.history}."
+            )
+        if not math.isfinite(self.action_gain) or self.action_gain <= 0:
+            raise ValueError(
+                f"`action_gain` must be a positive number (1.0: the mean as fitted), got {self.action_gain}."
             )
         if self.bc_code not in BC_CODES:
             raise ValueError(f"`bc_code` must be one of {BC_CODES}, got {self.bc_code!r}.")

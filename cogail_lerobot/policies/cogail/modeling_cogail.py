@@ -141,7 +141,7 @@ class CogailPolicy(NamedWeightFileErrors, PreTrainedPolicy):
         if self.config.z_mode == "infer":
             self.last_codes = self._inferred_z(batch, obs)
             robot = slice(self.config.human_action_dim, None)
-            return self._unstuck(obs, self.model.actor(obs, self.last_codes)[:, robot], robot)
+            return self._played(obs, self.model.actor(obs, self.last_codes)[:, robot], robot)
         if self._z is None:
             self._z = uniform_codes(obs.shape[0], self.config.latent_dim, obs, self._z_generator)
         elif self._z.shape[0] != obs.shape[0]:
@@ -150,11 +150,14 @@ class CogailPolicy(NamedWeightFileErrors, PreTrainedPolicy):
                 f"policy.reset() when the environments reset."
             )
         self.last_codes = self._z
-        return self._unstuck(obs, self.model.actor(obs, self._z), slice(None))
+        return self._played(obs, self.model.actor(obs, self._z), slice(None))
 
-    def _unstuck(self, obs: Tensor, action: Tensor, dims: slice) -> Tensor:
-        """``action`` (the mean), plus ``unstick_noise`` learned standard deviations of noise in the rows
-        whose newest frame repeats the one before: a frozen game the mean alone would never leave."""
+    def _played(self, obs: Tensor, action: Tensor, dims: slice) -> Tensor:
+        """The mean ``action`` over the action dimensions ``dims`` as ``select_action`` plays it: the robot's
+        moves times ``action_gain``, plus ``unstick_noise`` learned standard deviations of noise in the rows
+        whose newest frame repeats the one before (a frozen game the mean alone would never leave)."""
+        if self.config.action_gain != 1.0:
+            action = action * self._gains(action)[dims]
         scale = self.config.unstick_noise
         if not scale:
             return action
@@ -162,6 +165,14 @@ class CogailPolicy(NamedWeightFileErrors, PreTrainedPolicy):
         frozen = (obs[:, -s:] == obs[:, -2 * s : -s]).all(dim=1, keepdim=True)
         noise = torch.randn(action.shape, generator=self._unstick_generator).to(action)
         return action + frozen * scale * self.model.log_std[dims].exp() * noise
+
+    def _gains(self, like: Tensor) -> Tensor:
+        """(A,) factor of each joint action dimension: ``action_gain`` for the robot's moves, 1 for the
+        human half and the gripper commands."""
+        gains = like.new_ones(self.config.action_dim)
+        gains[self.config.human_action_dim :] = self.config.action_gain
+        gains[list(self.config.gripper_dims)] = 1.0
+        return gains
 
     def fix_codes(self, z: Tensor) -> None:
         """Act for these (B, d) codes in ``z_mode="prior"`` until ``reset()``, instead of drawing them (a
