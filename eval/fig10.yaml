@@ -15,8 +15,18 @@ caption: >
   the episodes, the table adds the 95% t-interval over seeds.
 env: fetch_quest
 partner: scripted
+# The second variant is the same recipe beyond the paper (docs/results.md, "Beyond the paper"): cloning
+# and self-play on ψ's codes, and role policies that act at a faster pace and leave a frozen game.
 variants:
   - {label: alpha-2, policy: cogail_role_switch}
+  - label: alpha-2, beyond the paper
+    policy: cogail_role_switch
+    train:
+      policy.bc_code: psi
+      z_prior: expert
+      policy.unstick_noise: 5.0
+      policy.action_gain: 1.2
+      policy.z_seed: 0
 budgets:
   tiny:
     budget: tiny

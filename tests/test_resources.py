@@ -104,7 +104,8 @@ def test_the_shipped_diverse_fetch_quest_robot_plays_every_strategy_for_a_share_
         resource("pretrained", "fetch_quest", "cogail_alpha1_diverse")
     )
     assert policy.config.unstick_noise == 5.0 and policy.config.z_seed == 0
-    # Its card: 15.6-17.2% of the 64 codes play the rarest strategy in the partner evaluations.
+    assert policy.config.action_gain == 1.2  # its card: the pace that doubles its replay success
+    # Its card: 17.2% of the 64 codes play the rarest strategy in the partner evaluations.
     assert strategy_diversity(policy, FETCH_QUEST, MAX_STEPS)["min_share"] >= 0.15
     wins = scripted_wins(policy, per_strategy=5)
     # Its card: 94.2% over 120 such episodes, 86.7-100% per strategy.

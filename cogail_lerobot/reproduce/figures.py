@@ -13,7 +13,8 @@
   against the number of steps read, mean and 95% t-interval over detector seeds (``role_detector.json``
   of each run).
 - ``role_switch`` (Fig. 10): each run's role switch replayed on the held-out demos beside the upper
-  bound told the true role and the fixed-role robots (``cogail eval role-switch``'s numbers and bars).
+  bound told the true role and the fixed-role robots (``cogail eval role-switch``'s numbers and bars),
+  one group of bars per variant.
 
 A builder returns a ``Figure``: the PNGs to draw, the numbers for ``results.json`` and the lines of the
 report.
@@ -384,14 +385,14 @@ def role_switch(experiment: Experiment, runs: Sequence[Run], dataset_root: Path)
             "per_seed": per_seed,
         }
         lines += [f"{variant.label}:", "", *robot_table(numbers[variant.label]["robots"])]
-    # One panel: the recipes compare the robots of one variant.
-    label = experiment.variants[0].label
+    # One panel: each variant's robots side by side.
     if experiment.partner == "replay":
         who = "held-out replay"
     else:
         who = f"scripted human, {runs[0].budget.partner_episodes} episodes per strategy label"
-    title = f"{experiment.title}: {label}, {who}"
-    files = {FIGURE_FILE: lambda path: plot_robots(numbers[label]["robots"], title, path)}
+    title = f"{experiment.title}, {who}"
+    groups = {label: variant["robots"] for label, variant in numbers.items()}
+    files = {FIGURE_FILE: lambda path: plot_robots(groups, title, path)}
     return Figure(files, numbers, [f"Partner: {who}.", "", *lines])
 
 

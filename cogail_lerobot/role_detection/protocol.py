@@ -84,7 +84,7 @@ def run(args: argparse.Namespace) -> str:
         output_dir,
         results,
         "\n".join([f"# {title}", "", f"![{FIGURE}]({FIGURE})", "", *robot_table(results["robots"])]),
-        {FIGURE: lambda p: plot_robots(results["robots"], title, p)},
+        {FIGURE: lambda p: plot_robots({"": results["robots"]}, title, p)},
     )
     robots = results["robots"]
     parts = ", ".join(f"{name} {harness.percent(r['success_rate'])}" for name, r in robots.items())

@@ -61,18 +61,28 @@ def pooled_robots(per_policy: Sequence[dict]) -> dict[str, dict]:
     return pooled
 
 
-def plot_robots(robots: dict[str, dict], title: str, path: Path) -> None:
-    """Bars of each robot's success with its 95% Wilson interval over the pooled episodes."""
+def plot_robots(groups: dict[str, dict[str, dict]], title: str, path: Path) -> None:
+    """Bars of each robot's success with its 95% Wilson interval over the pooled episodes, one group of
+    bars per set of robots in ``groups`` (label -> robots; a single group is drawn without a legend)."""
     plt = harness.pyplot()
-    names = list(robots)
-    rates = np.array([robots[n]["success_rate"] for n in names])
-    ci = np.array([robots[n]["ci95"] for n in names]).T
-    fig, ax = plt.subplots(figsize=(1.4 * len(names) + 2.5, 4.2))
-    colors = [f"C{i % 10}" for i in range(len(names))]
-    ax.bar(range(len(names)), rates, yerr=[rates - ci[0], ci[1] - rates], color=colors, capsize=4)
+    labels = list(groups)
+    names = list(groups[labels[0]])
+    width = 0.8 / len(labels)
+    fig, ax = plt.subplots(figsize=(1.4 * len(names) * max(1, 0.7 * len(labels)) + 2.5, 4.2))
+    for g, label in enumerate(labels):
+        robots = groups[label]
+        rates = np.array([robots[n]["success_rate"] for n in names])
+        ci = np.array([robots[n]["ci95"] for n in names]).T
+        x = np.arange(len(names)) + (g - (len(labels) - 1) / 2) * width
+        colors = [f"C{i % 10}" for i in range(len(names))] if len(labels) == 1 else f"C{g % 10}"
+        yerr = [rates - ci[0], ci[1] - rates]
+        ax.bar(x, rates, width, yerr=yerr, color=colors, capsize=4, label=label)
     ax.set_xticks(range(len(names)), [n.replace("_", " ") for n in names], fontsize=8)
     ax.set(ylabel="success rate", ylim=(0, 1.05))
-    ax.set_title(f"{title}\n95% Wilson intervals over {robots[names[0]]['episodes']} episodes", fontsize=9)
+    episodes = groups[labels[0]][names[0]]["episodes"]
+    ax.set_title(f"{title}\n95% Wilson intervals over {episodes} episodes", fontsize=9)
+    if len(labels) > 1:
+        ax.legend(fontsize=8, loc="lower right")
     ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=120)

@@ -30,9 +30,12 @@ def test_detector_runs_are_role_detector_commands_that_never_resume(tmp_path):
 
 def test_role_switch_runs_are_cogail_train_with_the_assembled_checkpoint(tmp_path):
     fig10 = load_experiment("fig10")
-    (run,) = plan_runs(fig10, fig10.budgets["tiny"], 1, tmp_path, ROOT, "cogail/fetch_quest_tiny")
-    assert run.command(NEW)[3:5] == ["train", "policy=cogail_role_switch"]
-    assert run.checkpoint == run.output_dir / "pretrained_model"
+    paper, beyond = plan_runs(fig10, fig10.budgets["tiny"], 1, tmp_path, ROOT, "cogail/fetch_quest_tiny")
+    for run in (paper, beyond):
+        assert run.command(NEW)[3:5] == ["train", "policy=cogail_role_switch"]
+        assert run.checkpoint == run.output_dir / "pretrained_model"
+    assert "policy.action_gain=1.2" in beyond.command(NEW) and "z_prior=expert" in beyond.command(NEW)
+    assert not any("action_gain" in arg for arg in paper.command(NEW))
 
 
 def test_tiny_fig9_draws_training_and_prefix_accuracy_over_detector_seeds(tmp_path):
@@ -60,15 +63,20 @@ def test_tiny_fig10_compares_the_role_switch_with_upper_bound_and_fixed_roles(tm
     argv += ["--dataset.root", str(tmp_path / "fetch_quest_tiny")]
     assert commands.main(argv) == 0
     results = json.loads((out / "results.json").read_text())
-    (run,) = results["runs"]
-    assert run["status"] == "finished" and run["command"].startswith("cogail train policy=cogail_role_switch")
-    robots = results["numbers"]["alpha-2"]["robots"]
-    assert set(robots) == {"role_switch", "upper_bound", "fixed_role_0", "fixed_role_1"}
-    # The scripted human plays the budget's partner_episodes (2) per strategy of the 4 held-out ones:
-    # 8 episodes, where replaying the 4 held-out demos would give 4.
-    assert all(
-        r["episodes"] == 8 and r["ci95"][0] <= r["success_rate"] <= r["ci95"][1] for r in robots.values()
-    )
-    assert results["numbers"]["alpha-2"]["partner"] == "scripted"
+    assert len(results["runs"]) == 2  # the paper's recipe and the one beyond it
+    for run in results["runs"]:
+        assert run["status"] == "finished"
+        assert run["command"].startswith("cogail train policy=cogail_role_switch")
+    assert set(results["numbers"]) == {"alpha-2", "alpha-2, beyond the paper"}
+    for variant in results["numbers"].values():
+        robots = variant["robots"]
+        assert set(robots) == {"role_switch", "upper_bound", "fixed_role_0", "fixed_role_1"}
+        # The scripted human plays the budget's partner_episodes (2) per strategy of the 4 held-out ones:
+        # 8 episodes, where replaying the 4 held-out demos would give 4.
+        assert all(
+            r["episodes"] == 8 and r["ci95"][0] <= r["success_rate"] <= r["ci95"][1] for r in robots.values()
+        )
+        assert variant["partner"] == "scripted"
+    assert results["numbers"]["alpha-2, beyond the paper"]["settings"]["policy.action_gain"] == 1.2
     assert results["recipe"]["budget"]["partner_episodes"] == 2
     assert (out / "figure.png").read_bytes()[:4] == b"\x89PNG"
