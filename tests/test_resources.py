@@ -82,6 +82,10 @@ def test_the_shipped_handover_role_switch_loads_its_detector_and_both_role_polic
     assert set(giving) == set(receiving) == set(shipped)
     assert all(torch.equal(giving[k], v) for k, v in shipped.items())
     assert not all(torch.equal(receiving[k], v) for k, v in shipped.items())
+    # The giver plays at the alpha-1 robot's pace (its card: 1.05 lifts replay giving 15.2% -> 21.2%).
+    alpha1 = CogailAlpha1Policy.from_pretrained(resource("pretrained", "handover", "cogail_alpha1"))
+    assert policy.role_policies[1].config.action_gain == alpha1.config.action_gain == 1.05
+    assert policy.role_policies[0].config.action_gain == 1.0
 
 
 def scripted_wins(policy, per_strategy: int) -> np.ndarray:
