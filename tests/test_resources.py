@@ -109,8 +109,9 @@ def test_the_shipped_diverse_fetch_quest_robot_plays_every_strategy_for_a_share_
     )
     assert policy.config.unstick_noise == 5.0 and policy.config.z_seed == 0
     assert policy.config.action_gain == 1.2  # its card: the pace that doubles its replay success
+    assert policy.config.unstick_lookback == 9  # the frozen-game rule also leaves loops in its window
     # Its card: 17.2% of the 64 codes play the rarest strategy in the partner evaluations.
     assert strategy_diversity(policy, FETCH_QUEST, MAX_STEPS)["min_share"] >= 0.15
     wins = scripted_wins(policy, per_strategy=5)
-    # Its card: 94.2% over 120 such episodes, 86.7-100% per strategy.
-    assert wins.sum() >= 16 and all(wins >= 3)
+    # Its card: 96.7-97.5% over 120 such episodes, 93.3-100% per strategy.
+    assert wins.sum() >= 17 and all(wins >= 4)

@@ -77,6 +77,8 @@ def test_a_normalising_config_is_refused_where_raw_states_are_fed():
         ({"actor_hidden": ()}, "actor_hidden"),
         ({"unstick_noise": -1.0}, "unstick_noise"),
         ({"unstick_noise": 5.0, "history": 1}, "unstick_noise"),
+        ({"unstick_lookback": 0}, "unstick_lookback"),
+        ({"unstick_lookback": 10}, "unstick_lookback"),
         ({"action_gain": 0.0}, "action_gain"),
         ({"action_gain": float("nan")}, "action_gain"),
     ],
@@ -244,6 +246,24 @@ def test_unstick_noise_is_reproducible_from_the_seed_and_off_by_default(policy):
     torch.testing.assert_close(noisy, frozen_actions(5.0))
     mean = frozen_actions(0.0)
     assert not torch.allclose(noisy, mean)
+
+
+def test_unstick_lookback_also_leaves_a_loop_the_frame_before_would_not_see(policy):
+    here, there = torch.rand(1, 10), torch.rand(1, 10)
+    human = torch.zeros(1, 2)
+
+    def last_action(lookback: int, scale: float) -> torch.Tensor:
+        policy.reset()
+        policy.set_z_seed(3)
+        policy.config.z_mode, policy.config.unstick_noise = "infer", scale
+        policy.config.unstick_lookback = lookback
+        for state in (here, there, here):  # a loop of two states: never the same frame twice in a row
+            action = policy.select_action({OBS_STATE: state, OBS_HUMAN_ACTION: human})
+        return action
+
+    mean = last_action(1, 0.0)
+    torch.testing.assert_close(last_action(1, 5.0), mean)
+    assert (last_action(2, 5.0) - mean).abs().min() > 0
 
 
 def test_action_gain_scales_the_robots_moves_only_and_not_its_gripper(policy):

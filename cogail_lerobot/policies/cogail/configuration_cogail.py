@@ -45,6 +45,10 @@ class CogailConfig(PreTrainedConfig):
             nothing, or one into a wall) until the episode ends. ``select_action`` then adds Gaussian noise
             of this many learned standard deviations to the action it returns, until something moves. 0
             (the paper's evaluation) always returns the mean.
+        unstick_lookback: How many frames back ``unstick_noise`` looks for the newest frame: 1, a frozen
+            game (the frame before); up to ``history`` - 1, also a game that came back to a state of its
+            last few frames, a loop the mean would play again and again (an agent pacing in front of an
+            open door).
         action_gain: ``select_action`` multiplies the robot's part of the mean by this (1.0, the paper's
             evaluation, returns it as fitted). A mean fitted to demonstrators whose pace varies from
             episode to episode (Fetch-Quest's scripted ones walk 0.3 to 0.9 cells a step) moves at their
@@ -99,6 +103,7 @@ class CogailConfig(PreTrainedConfig):
     z_mode: str = "prior"
     z_seed: int | None = None
     unstick_noise: float = 0.0
+    unstick_lookback: int = 1
     action_gain: float = 1.0
 
     normalization_mapping: dict[str, NormalizationMode] = field(
@@ -146,6 +151,11 @@ class CogailConfig(PreTrainedConfig):
             raise ValueError(
                 f"`unstick_noise` must be >= 0 and needs `history` >= 2 (it compares the last two frames); "
                 f"got unstick_noise={self.unstick_noise}, history={self.history}."
+            )
+        if not 1 <= self.unstick_lookback <= max(1, self.history - 1):
+            raise ValueError(
+                f"`unstick_lookback` must be between 1 and history - 1 ({self.history - 1}) frames, got "
+                f"{self.unstick_lookback}."
             )
         if not math.isfinite(self.action_gain) or self.action_gain <= 0:
             raise ValueError(

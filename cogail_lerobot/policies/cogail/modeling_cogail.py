@@ -155,16 +155,17 @@ class CogailPolicy(NamedWeightFileErrors, PreTrainedPolicy):
     def _played(self, obs: Tensor, action: Tensor, dims: slice) -> Tensor:
         """The mean ``action`` over the action dimensions ``dims`` as ``select_action`` plays it: the robot's
         moves times ``action_gain``, plus ``unstick_noise`` learned standard deviations of noise in the rows
-        whose newest frame repeats the one before (a frozen game the mean alone would never leave)."""
+        whose newest frame repeats one of the ``unstick_lookback`` before it (a frozen game, or a loop, that
+        the mean alone would never leave)."""
         if self.config.action_gain != 1.0:
             action = action * self._gains(action)[dims]
         scale = self.config.unstick_noise
         if not scale:
             return action
-        s = self.config.state_dim
-        frozen = (obs[:, -s:] == obs[:, -2 * s : -s]).all(dim=1, keepdim=True)
+        frames, back = obs.unflatten(1, (-1, self.config.state_dim)), self.config.unstick_lookback
+        repeated = (frames[:, -back - 1 : -1] == frames[:, -1:]).all(dim=2).any(dim=1, keepdim=True)
         noise = torch.randn(action.shape, generator=self._unstick_generator).to(action)
-        return action + frozen * scale * self.model.log_std[dims].exp() * noise
+        return action + repeated * scale * self.model.log_std[dims].exp() * noise
 
     def _gains(self, like: Tensor) -> Tensor:
         """(A,) factor of each joint action dimension: ``action_gain`` for the robot's moves, 1 for the
